@@ -662,6 +662,14 @@ def test_fit_air_system_command(tmp_path, capsys):
     before = out.read_text()
     assert main(["fit-air-system", "--toml", str(out)]) == 2
     assert "--force" in capsys.readouterr().err and out.read_text() == before
+    assert main(["fit-air-system", "--toml", str(out), "--force"]) == 0  # its own output
+    capsys.readouterr()
+    # --force never replaces a file middeck did not write
+    mine = tmp_path / "mine.toml"
+    mine.write_text("# my own notes\n")
+    assert main(["fit-air-system", "--toml", str(mine), "--force"]) == 2
+    assert "not written by middeck" in capsys.readouterr().err
+    assert mine.read_text() == "# my own notes\n"
 
 
 def test_fit_air_system_bad_table(tmp_path, capsys):

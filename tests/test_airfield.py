@@ -700,12 +700,12 @@ def test_import_int_ball2_pcd_series(tmp_path, capsys):
     # the JEM export's layout: ~0.32 m lattice, one file per 0.1 s named by milliseconds
     axes = [np.arange(-1.7, 4.0, 0.32), np.arange(-0.78, 0.8, 0.32), np.arange(-0.78, 0.8, 0.32)]
     pts = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    pcd = tmp_path / "pcd"
+    pcd.mkdir()
     for k in range(4):
-        _pcd(tmp_path / f"jpm_airflow_{100 * k:08d}.pcd", pts, _smooth(pts) * (1 + 0.1 * k))
+        _pcd(pcd / f"jpm_airflow_{100 * k:08d}.pcd", pts, _smooth(pts) * (1 + 0.1 * k))
     out = tmp_path / "jem.nc"
-    code = cli.main(
-        ["airflow", "import", str(tmp_path), "--out", str(out), "--time-from-name", "ms"]
-    )
+    code = cli.main(["airflow", "import", str(pcd), "--out", str(out), "--time-from-name", "ms"])
     text = capsys.readouterr().out
     assert code == 0, text
     assert "imported 4 steps of" in text and "time        0 .. 0.3 s every 0.1 s" in text
@@ -714,8 +714,18 @@ def test_import_int_ball2_pcd_series(tmp_path, capsys):
         assert info.n_times == 4
         assert_allclose(info.spacing, 0.32, rtol=1e-12)
     # refuses to overwrite, then --force
-    assert cli.main(["airflow", "import", str(tmp_path), "--out", str(out), "--dt", "0.1"]) == 2
+    assert cli.main(["airflow", "import", str(pcd), "--out", str(out), "--dt", "0.1"]) == 2
     assert "use --force" in capsys.readouterr().err
+    argv = ["airflow", "import", str(pcd), "--out", str(out), "--time-from-name", "ms"]
+    assert cli.main([*argv, "--force"]) == 0  # its own output: replaced
+    capsys.readouterr()
+    # --force never replaces a file middeck did not write
+    mine = tmp_path / "mine.nc"
+    mine.write_bytes(b"the user's own data")
+    argv = ["airflow", "import", str(pcd), "--out", str(mine), "--time-from-name", "ms"]
+    assert cli.main([*argv, "--force"]) == 2
+    assert "not written by middeck" in capsys.readouterr().err
+    assert mine.read_bytes() == b"the user's own data"
 
 
 def test_import_csv_with_a_time_column(tmp_path, rng):

@@ -778,6 +778,7 @@ def cmd_fit_thruster(args):
 
 def cmd_airflow(args):
     from .airflow import AirflowError, describe, import_points
+    from .airflow.field import written_by_middeck
 
     try:
         if args.airflow_command == "show":
@@ -788,6 +789,11 @@ def cmd_airflow(args):
                 raise UsageError(f"--out: {out} is a directory; give the field's file name")
             if out.exists() and not args.force:
                 raise UsageError(f"--out: {out} exists; use --force to overwrite it")
+            if out.exists() and not written_by_middeck(out):
+                raise UsageError(
+                    f"--out: {out} was not written by middeck; --force replaces only middeck's "
+                    "own output"
+                )
             check_writable(out, "--out")
             report = import_points(
                 args.inputs,
@@ -808,6 +814,17 @@ def cmd_airflow(args):
             raise UsageError("airflow: give an action, import or show")
     except AirflowError as exc:
         raise UsageError(str(exc)) from None
+
+
+FIT_HEADER = "# written by middeck fit-air-system: the calibrated DICE air system\n"
+
+
+def _starts_with(path: Path, header: str) -> bool:
+    try:
+        with open(path, encoding="utf-8") as f:
+            return f.read(len(header)) == header
+    except (OSError, UnicodeDecodeError):
+        return False
 
 
 def cmd_fit_air_system(args):
@@ -831,6 +848,11 @@ def cmd_fit_air_system(args):
             raise UsageError(f"--toml: {out} exists; use --force to overwrite")
         if out.is_dir():
             raise UsageError(f"--toml: {out} is a directory")
+        if out.exists() and not _starts_with(out, FIT_HEADER):
+            raise UsageError(
+                f"--toml: {out} was not written by middeck fit-air-system; --force replaces "
+                "only middeck's own output"
+            )
         check_writable(out, "--toml")
     cal = ac.fit_dice(x, g)
     state = "converged" if cal.success else "NOT converged"
@@ -863,7 +885,7 @@ def cmd_fit_air_system(args):
         from .io.atomic import atomic_path
         from .scenario.loader import dump_toml
 
-        text = dump_toml({"thrusters": {"air_system": ac.dice_section(cal)}})
+        text = FIT_HEADER + dump_toml({"thrusters": {"air_system": ac.dice_section(cal)}})
         with atomic_path(out) as tmp:
             tmp.write_text(text, encoding="utf-8")
         _say(f"wrote {out}")

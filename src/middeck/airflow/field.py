@@ -459,9 +459,29 @@ def field_attrs(title: str, source: str, synthetic: bool, **extra) -> dict[str, 
         "frame": "G, the field's own frame; disturbances.air_field.frame places it in the cabin "
         "frame C",
         "synthetic": "true" if synthetic else "false",
+        "middeck_version": _version(),
     }
     attrs.update({k: v for k, v in extra.items() if v is not None})
     return attrs
+
+
+def _version() -> str:
+    from .._version import __version__
+
+    return __version__
+
+
+def written_by_middeck(path: str | Path) -> bool:
+    """True for a field file middeck wrote (it carries a ``middeck_version`` attribute); False
+    for anything else, including a file that cannot be read. ``--force`` replaces only such a
+    file."""
+    try:
+        import netCDF4
+
+        with netCDF4.Dataset(str(path)) as nc:
+            return "middeck_version" in nc.ncattrs()
+    except Exception:  # noqa: BLE001 - not a NetCDF file: not ours
+        return False
 
 
 def write_field(
