@@ -552,6 +552,8 @@ def format_run_summary(s: dict, scenario=None) -> str:
         f"  runaway           {r['impact_energy_J']:.3f} J at {r['impact_speed_m_s']:.3f} "
         f"m/s (limit {r['limit_J']:g} J): {'ok' if r['ok'] else 'FAIL'}"
     )
+    if s.get("wheels"):
+        lines.extend(_wheel_lines(s["wheels"], axes))
     if s.get("status") == "left the cabin":
         lines.append(f"  station           NOT kept: {s['fault']}")
     if s.get("air_field_outside_s") is not None:
@@ -559,6 +561,28 @@ def format_run_summary(s: dict, scenario=None) -> str:
     if scenario is not None:
         lines.append("  " + run_verdict(s, scenario).headline())
     return "\n".join(lines)
+
+
+def _wheel_lines(w: dict, axes) -> list[str]:
+    """The reaction wheels' lines of a run summary: peak speed, dumping, margins, dump time."""
+    i = max(range(len(w["names"])), key=lambda n: w["peak_speed_fraction"][n])
+    times = [float("inf") if t is None else t for t in w["full_dump_time_s"]]
+    k = max(range(len(times)), key=lambda n: times[n])
+    slowest = "never" if times[k] == float("inf") else f"{times[k]:.3g} s"
+    n = w["dump_events"]
+    if w["management"] == "off":
+        dumping, margins = "no dumping", "no dumping"
+    else:
+        dumping = (
+            f"{w['management']} dumping {'once' if n == 1 else f'{n} times'}, "
+            f"{100 * w['dump_fraction']:.0f} % of the time"
+        )
+        margins = axes(w["dumping_margin"])
+    return [
+        f"  wheels            {w['mode']}: peak {100 * w['peak_speed_fraction'][i]:.1f} % of "
+        f"the speed limit ({w['names'][i]}); {dumping}",
+        f"  dumping margin    {margins};  a full {w['names'][k]} empties in {slowest}",
+    ]
 
 
 def _step_words(step) -> str:

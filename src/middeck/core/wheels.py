@@ -210,8 +210,8 @@ def make_wheel_params(
     w = a.shape[0]
     a = a / np.linalg.norm(a, axis=-1, keepdims=True) if w else a
 
-    def per_wheel(x):
-        return np.ascontiguousarray(np.broadcast_to(np.asarray(x, dtype=float), (w,)))
+    def per_wheel(x):  # a writeable copy: read-only arrays would compile a second kernel
+        return np.array(np.broadcast_to(np.asarray(x, dtype=float), (w,)), order="C")
 
     j = per_wheel(spin_inertia)
     inertia = np.asarray(inertia, dtype=float)
@@ -229,7 +229,7 @@ def make_wheel_params(
     return WheelParams(
         enabled=bool(enabled),
         mode=MODES.index(mode),
-        axes=np.ascontiguousarray(a),
+        axes=np.array(a, order="C"),
         spin_inertia=j,
         torque_limit=per_wheel(torque_limit),
         speed_limit=per_wheel(speed_limit),
@@ -417,31 +417,46 @@ def friction_torque_kernel(speed, viscous, coulomb, smoothing):
     return -(viscous * speed + coulomb * sgn)
 
 
+# The ``*_arrays`` functions take arrays and numbers, not the bundle: numba reference-counts
+# every array of a tuple argument at each call, which the closed-loop kernel's stages would pay
+# four times a step. The ``*_kernel(p, ...)`` forms call them with the bundle's arrays.
+@nb.njit(cache=True)
+def rotor_torques_arrays(viscous, coulomb, smoothing, u_motor, speed, out):
+    """``out_i = u_motor_i + f_i(Omega_i)`` [N m]: the net axial torque on each rotor."""
+    for i in range(out.size):
+        out[i] = u_motor[i] + friction_torque_kernel(speed[i], viscous[i], coulomb[i], smoothing[i])
+
+
 @nb.njit(cache=True)
 def rotor_torques_kernel(p, u_motor, speed, out):
-    """``out_i = u_motor_i + f_i(Omega_i)`` [N m]: the net axial torque on each rotor."""
-    for i in range(p.spin_inertia.size):
-        out[i] = u_motor[i] + friction_torque_kernel(
-            speed[i], p.viscous[i], p.coulomb[i], p.smoothing[i]
-        )
+    """:func:`rotor_torques_arrays` with the bundle's friction coefficients."""
+    rotor_torques_arrays(p.viscous, p.coulomb, p.smoothing, u_motor, speed, out)
 
 
 @nb.njit(cache=True)
-def wheel_momentum_kernel(p, speed):
+def wheel_momentum_arrays(axes, spin_inertia, speed):
     """Compiled :func:`wheel_momentum`: ``h`` [N m s] in D as a 3-tuple."""
     h0 = 0.0
     h1 = 0.0
     h2 = 0.0
-    for i in range(p.spin_inertia.size):
-        js = p.spin_inertia[i] * speed[i]
-        h0 += js * p.axes[i, 0]
-        h1 += js * p.axes[i, 1]
-        h2 += js * p.axes[i, 2]
+    for i in range(spin_inertia.size):
+        js = spin_inertia[i] * speed[i]
+        h0 += js * axes[i, 0]
+        h1 += js * axes[i, 1]
+        h2 += js * axes[i, 2]
     return (h0, h1, h2)
 
 
 @nb.njit(cache=True)
-def relative_rate_terms_kernel(p, omega_DC, omega_BI, alpha_BI, oo_on, speed, u_net):
+def wheel_momentum_kernel(p, speed):
+    """:func:`wheel_momentum_arrays` of a bundle."""
+    return wheel_momentum_arrays(p.axes, p.spin_inertia, speed)
+
+
+@nb.njit(cache=True)
+def relative_rate_terms_arrays(
+    axes, spin_inertia, omega_DC, omega_BI, alpha_BI, oo_on, speed, u_net
+):
     """Compiled :func:`relative_rate_terms`: ``(tau_w, beta)`` as 3-tuples in D.
 
     ``omega_DC``, ``omega_BI``, ``alpha_BI`` are 3-tuples in D; ``speed``, ``u_net`` (W,).
@@ -452,15 +467,15 @@ def relative_rate_terms_kernel(p, omega_DC, omega_BI, alpha_BI, oo_on, speed, u_
         alpha_BI[1] + oo_on * wbxw[1],
         alpha_BI[2] + oo_on * wbxw[2],
     )
-    h = wheel_momentum_kernel(p, speed)
+    h = wheel_momentum_arrays(axes, spin_inertia, speed)
     w_di = (omega_DC[0] + omega_BI[0], omega_DC[1] + omega_BI[1], omega_DC[2] + omega_BI[2])
     gyro = _cross(w_di, h)
     t0 = -gyro[0]
     t1 = -gyro[1]
     t2 = -gyro[2]
-    for i in range(p.spin_inertia.size):
-        a = (p.axes[i, 0], p.axes[i, 1], p.axes[i, 2])
-        c = p.spin_inertia[i] * _dot(a, beta) - u_net[i]
+    for i in range(spin_inertia.size):
+        a = (axes[i, 0], axes[i, 1], axes[i, 2])
+        c = spin_inertia[i] * _dot(a, beta) - u_net[i]
         t0 += c * a[0]
         t1 += c * a[1]
         t2 += c * a[2]
@@ -468,11 +483,25 @@ def relative_rate_terms_kernel(p, omega_DC, omega_BI, alpha_BI, oo_on, speed, u_
 
 
 @nb.njit(cache=True)
-def wheel_accelerations_kernel(p, u_net, omega_dot_DI, out):
+def relative_rate_terms_kernel(p, omega_DC, omega_BI, alpha_BI, oo_on, speed, u_net):
+    """:func:`relative_rate_terms_arrays` of a bundle."""
+    return relative_rate_terms_arrays(
+        p.axes, p.spin_inertia, omega_DC, omega_BI, alpha_BI, oo_on, speed, u_net
+    )
+
+
+@nb.njit(cache=True)
+def wheel_accelerations_arrays(axes, spin_inertia, u_net, omega_dot_DI, out):
     """Compiled :func:`wheel_accelerations` into ``out`` (W,); ``omega_dot_DI`` a 3-tuple."""
-    for i in range(p.spin_inertia.size):
-        a = (p.axes[i, 0], p.axes[i, 1], p.axes[i, 2])
-        out[i] = u_net[i] / p.spin_inertia[i] - _dot(a, omega_dot_DI)
+    for i in range(spin_inertia.size):
+        a = (axes[i, 0], axes[i, 1], axes[i, 2])
+        out[i] = u_net[i] / spin_inertia[i] - _dot(a, omega_dot_DI)
+
+
+@nb.njit(cache=True)
+def wheel_accelerations_kernel(p, u_net, omega_dot_DI, out):
+    """:func:`wheel_accelerations_arrays` of a bundle."""
+    wheel_accelerations_arrays(p.axes, p.spin_inertia, u_net, omega_dot_DI, out)
 
 
 @nb.njit(cache=True)
@@ -955,27 +984,28 @@ def cap_torque_kernel(tau, cap):
 
 
 @nb.njit(cache=True)
-def management_kernel(p, h, ts, mstate):
+def management_arrays(form, gain, threshold, release, target, cap, off_periods, h, ts, mstate):
     """Compiled management for one control period: the wheel torque ``tau_w`` (3-tuple, D).
 
-    Proportional or impulse form by ``p.management`` (see :func:`proportional_management`,
-    :func:`impulse_management`); ``mstate`` (N_MGMT_STATE,) is updated in place.
+    Proportional or impulse form by ``form`` (an index in :data:`MANAGEMENT_FORMS`; see
+    :func:`proportional_management`, :func:`impulse_management`); ``mstate`` (N_MGMT_STATE,) is
+    updated in place.
     """
-    if p.management == MGMT_OFF:
+    if form == MGMT_OFF:
         return (0.0, 0.0, 0.0)
-    e = (h[0] - p.target_D[0], h[1] - p.target_D[1], h[2] - p.target_D[2])
+    e = (h[0] - target[0], h[1] - target[1], h[2] - target[2])
     n = math.sqrt(_dot(e, e))
-    if p.management == MGMT_PROPORTIONAL:
-        on = n > p.threshold or (mstate[MS_ACTIVE] != 0.0 and n > p.release)
+    if form == MGMT_PROPORTIONAL:
+        on = n > threshold or (mstate[MS_ACTIVE] != 0.0 and n > release)
         mstate[MS_ACTIVE] = 1.0 if on else 0.0
         if not on:
             return (0.0, 0.0, 0.0)
-        return cap_torque_kernel((-p.gain * e[0], -p.gain * e[1], -p.gain * e[2]), p.torque_cap)
+        return cap_torque_kernel((-gain * e[0], -gain * e[1], -gain * e[2]), cap)
     # impulse form
     if mstate[MS_ACTIVE] == 0.0:
-        if not n > p.threshold:
+        if not n > threshold:
             return (0.0, 0.0, 0.0)
-        c = -(n - p.release) / n
+        c = -(n - release) / n
         mstate[MS_ACTIVE] = 1.0
         for j in range(3):
             mstate[MS_DH + j] = c * e[j]
@@ -984,15 +1014,74 @@ def management_kernel(p, h, ts, mstate):
         mstate[MS_COUNTER] -= 1.0
         return (0.0, 0.0, 0.0)
     want = (mstate[MS_DH] / ts, mstate[MS_DH + 1] / ts, mstate[MS_DH + 2] / ts)
-    tau = cap_torque_kernel(want, p.torque_cap)
+    tau = cap_torque_kernel(want, cap)
     if tau[0] == want[0] and tau[1] == want[1] and tau[2] == want[2]:
         for j in range(N_MGMT_STATE):
             mstate[j] = 0.0
         return tau
     for j in range(3):
         mstate[MS_DH + j] -= tau[j] * ts
-    mstate[MS_COUNTER] = float(p.off_periods)
+    mstate[MS_COUNTER] = float(off_periods)
     return tau
+
+
+@nb.njit(cache=True)
+def management_kernel(p, h, ts, mstate):
+    """:func:`management_arrays` with a bundle's settings."""
+    return management_arrays(
+        p.management, p.gain, p.threshold, p.release, p.target_D, p.torque_cap, p.off_periods,
+        h, ts, mstate,
+    )  # fmt: skip
+
+
+@nb.njit(cache=True)
+def wheel_control_arrays(
+    mode, axes, pinv, spin_inertia, torque_limit, speed_limit, form, gain, threshold, release,
+    target, cap, off_periods, rows, table_step, table_torque, table_hold, dt, k, ts, tau_att,
+    speed, mstate, u_out, work,
+):  # fmt: skip
+    """:func:`wheel_control_kernel` with the bundle's fields one by one (for the closed loop).
+
+    Returns ``(tau_thr, tau_att_wheels, tau_m)``: the thrusters' torque request, the attitude
+    torque the wheels deliver after their limits, and the management torque ``tau_w`` on the
+    rotors (before the pseudo-inverse; zero while not dumping), 3-tuples [N m] in D.
+    """
+    nw = spin_inertia.size
+    profile_kernel(rows, table_step, table_torque, table_hold, k, dt, work)
+    h = wheel_momentum_arrays(axes, spin_inertia, speed)
+    tau_m = management_arrays(
+        form, gain, threshold, release, target, cap, off_periods, h, ts, mstate
+    )
+    thr0 = 0.0
+    thr1 = 0.0
+    thr2 = 0.0
+    for i in range(nw):
+        um = pinv[i, 0] * tau_m[0] + pinv[i, 1] * tau_m[1] + pinv[i, 2] * tau_m[2]
+        work[i] += um
+        thr0 += um * axes[i, 0]
+        thr1 += um * axes[i, 1]
+        thr2 += um * axes[i, 2]
+    thr0 += tau_att[0]
+    thr1 += tau_att[1]
+    thr2 += tau_att[2]
+    att0 = 0.0
+    att1 = 0.0
+    att2 = 0.0
+    for i in range(nw):
+        u = work[i]
+        if mode == MODE_ATTITUDE:
+            ua = -(pinv[i, 0] * tau_att[0] + pinv[i, 1] * tau_att[1] + pinv[i, 2] * tau_att[2])
+            u += ua
+            thr0 += ua * axes[i, 0]
+            thr1 += ua * axes[i, 1]
+            thr2 += ua * axes[i, 2]
+        u_out[i] = motor_torque_kernel(u, speed[i], torque_limit[i], speed_limit[i])
+        if mode == MODE_ATTITUDE:
+            d = u_out[i] - work[i]
+            att0 -= d * axes[i, 0]
+            att1 -= d * axes[i, 1]
+            att2 -= d * axes[i, 2]
+    return (thr0, thr1, thr2), (att0, att1, att2), tau_m
 
 
 @nb.njit(cache=True)
@@ -1011,44 +1100,16 @@ def wheel_control_kernel(p, k, ts, tau_att, speed, mstate, u_out, work):
     -------
     ``(tau_thr, tau_att_wheels)``, 3-tuples [N m] in D: the torque the thrusters are asked for
     (zero force is added to the position channels' force) and the part of the attitude torque the
-    wheels deliver after their limits (zero in ``experiment`` mode). See :func:`wheel_control`.
+    wheels deliver after their limits (zero in ``experiment`` mode). See :func:`wheel_control`;
+    the closed loop calls :func:`wheel_control_arrays`, which also returns the management torque.
     """
-    nw = p.spin_inertia.size
-    wheel_profile_kernel(p, k, work)
-    h = wheel_momentum_kernel(p, speed)
-    tau_m = management_kernel(p, h, ts, mstate)
-    thr0 = 0.0
-    thr1 = 0.0
-    thr2 = 0.0
-    for i in range(nw):
-        um = p.pinv[i, 0] * tau_m[0] + p.pinv[i, 1] * tau_m[1] + p.pinv[i, 2] * tau_m[2]
-        work[i] += um
-        thr0 += um * p.axes[i, 0]
-        thr1 += um * p.axes[i, 1]
-        thr2 += um * p.axes[i, 2]
-    thr0 += tau_att[0]
-    thr1 += tau_att[1]
-    thr2 += tau_att[2]
-    att0 = 0.0
-    att1 = 0.0
-    att2 = 0.0
-    for i in range(nw):
-        u = work[i]
-        if p.mode == MODE_ATTITUDE:
-            ua = -(
-                p.pinv[i, 0] * tau_att[0] + p.pinv[i, 1] * tau_att[1] + p.pinv[i, 2] * tau_att[2]
-            )
-            u += ua
-            thr0 += ua * p.axes[i, 0]
-            thr1 += ua * p.axes[i, 1]
-            thr2 += ua * p.axes[i, 2]
-        u_out[i] = motor_torque_kernel(u, speed[i], p.torque_limit[i], p.speed_limit[i])
-        if p.mode == MODE_ATTITUDE:
-            d = u_out[i] - work[i]
-            att0 -= d * p.axes[i, 0]
-            att1 -= d * p.axes[i, 1]
-            att2 -= d * p.axes[i, 2]
-    return (thr0, thr1, thr2), (att0, att1, att2)
+    thr, att, _ = wheel_control_arrays(
+        p.mode, p.axes, p.pinv, p.spin_inertia, p.torque_limit, p.speed_limit, p.management,
+        p.gain, p.threshold, p.release, p.target_D, p.torque_cap, p.off_periods, p.profile_rows,
+        p.table_step, p.table_torque, p.table_hold, p.dt, k, ts, tau_att, speed, mstate, u_out,
+        work,
+    )  # fmt: skip
+    return thr, att
 
 
 # --------------------------------------------------------------------------- requirements

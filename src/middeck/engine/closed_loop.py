@@ -13,6 +13,14 @@ Within each step ``[t_k, t_k + dt)``, with ``t_k = k dt``:
    is drawn once per step and held;
 5. the free-flyer advances by RK4, each stage seeing the thrust and the host at its own instant.
 
+Reaction wheels (``ControlParams.wheels``, docs/wheels.md) add to step 2 the wheels' control
+period (:func:`middeck.core.wheels.wheel_control_arrays`: the experiment's profile at t = k dt,
+momentum management, the mode's split and the motor limits), whose thruster torque request
+replaces the attitude channels' torque in the allocation's wrench (a pure torque: the position
+channels' force is unchanged); to step 5 the wheel speeds, integrated by the same RK4 stages
+(:func:`middeck.engine.flyer.flyer_wheel_rhs`). The motor torques are held over the control
+period. With no wheels the kernel runs as before: every wheel branch is skipped.
+
 The kernel runs one run; :mod:`middeck.sim.run` loops over runs and time chunks.
 """
 
@@ -28,12 +36,15 @@ from ..core.allocation import box_qp_kernel, redistribute_into, scale_into
 from ..core.control import pid_integrate, pid_update, reference_step
 from ..core.sources import N_SOURCES
 from ..core.thruster import ppoly_eval_lookup, valve_after
+from ..core.wheels import MODE_ATTITUDE, WheelParams, wheel_control_arrays, wheel_momentum_arrays
 from . import vec
 from .flyer import (
     StageLoads,
+    WheelStage,
     _pack,
     check_step,
     flyer_rhs,
+    flyer_wheel_rhs,
     jets_at_arrays,
     outside_field,
     rk4_finish,
@@ -73,6 +84,27 @@ def new_metrics() -> np.ndarray:
 
 
 N_METRICS = 15
+
+WHEEL_METRICS = np.dtype(
+    [
+        ("peak_hold_torque", "f8", (3,)),  # [N m] peak |torque the thrusters hold| per axis, D
+        ("peak_momentum", "f8", (3,)),  # [N m s] peak |h| per axis, D
+        ("peak_dump_torque", "f8", (3,)),  # [N m] peak |management torque| per axis, D
+        ("dump_periods", "f8"),  # control periods with a dumping torque
+        ("dump_events", "f8"),  # times dumping started
+        ("periods", "f8"),  # control periods of the wheels
+        ("dumping", "f8"),  # 1 while the latest period dumped
+    ]
+)
+"""Running metrics of the wheels (one record). The torque the thrusters hold is, in
+``experiment`` mode, the environment's torque plus the wheels' reaction on the body without the
+dumping share (which the thrusters cancel apart); in ``attitude_control`` mode the
+environment's torque alone (the wheels hold attitude)."""
+
+
+def new_wheel_metrics() -> np.ndarray:
+    """A zeroed wheel-metrics record (an array of one :data:`WHEEL_METRICS` element)."""
+    return np.zeros(1, dtype=WHEEL_METRICS)
 
 
 class ActuatorParams(NamedTuple):
@@ -149,6 +181,7 @@ class ControlParams(NamedTuple):
     latency_steps: int
     pos_noise: float  # [m]
     att_noise: float  # [rad]
+    wheels: WheelParams  # the reaction wheels (W = 0: none), scenario.build.loop_wheel_params
 
 
 class LoopState(NamedTuple):
@@ -176,6 +209,12 @@ class LoopState(NamedTuple):
     work: np.ndarray  # (5, 6) controller scratch
     metrics: np.ndarray  # (1,) of :data:`METRICS`
     fault: np.ndarray  # (3,) int64 [code, step, first step outside the box or -1]
+    wheel_speed: np.ndarray  # (W,) [rad/s] wheel speeds relative to the body
+    wheel_motor: np.ndarray  # (W,) [N m] motor torques held over the control period
+    wheel_mgmt: np.ndarray  # (N_MGMT_STATE,) momentum management state
+    wheel_dump: np.ndarray  # (3,) [N m] management torque of the current period, D
+    wheel_peak: np.ndarray  # (W,) [rad/s] peak |wheel speed|
+    wheel_metrics: np.ndarray  # (1,) of :data:`WHEEL_METRICS`
 
 
 class LoopRecords(NamedTuple):
@@ -193,9 +232,14 @@ class LoopRecords(NamedTuple):
     torque_command: np.ndarray  # (n, 3) in D
     src_force: np.ndarray  # (n, N_SOURCES, 3) [N] in C
     src_torque: np.ndarray  # (n, N_SOURCES, 3) [N m] in D
+    wheel_speed: np.ndarray  # (n, W) [rad/s]
+    wheel_torque: np.ndarray  # (n, W) [N m] motor torques
+    wheel_momentum: np.ndarray  # (n, 3) [N m s] h in D
+    dumping_torque: np.ndarray  # (n, 3) [N m] management torque in D
 
 
-def allocate_loop_records(n: int, m: int) -> LoopRecords:
+def allocate_loop_records(n: int, m: int, w: int = 0) -> LoopRecords:
+    """NaN-filled records of n samples for m thrusters and w wheels."""
     nan = np.nan
     return LoopRecords(
         np.full((n, 3), nan),
@@ -210,6 +254,10 @@ def allocate_loop_records(n: int, m: int) -> LoopRecords:
         np.full((n, 3), nan),
         np.full((n, N_SOURCES, 3), nan),
         np.full((n, N_SOURCES, 3), nan),
+        np.full((n, w), nan),
+        np.full((n, w), nan),
+        np.full((n, 3), nan),
+        np.full((n, 3), nan),
     )
 
 
@@ -454,6 +502,74 @@ def _accumulate(met, r, v, ref, target, move_dir, settle_band, sf, st_, thrust, 
         met.peak_thrust = max(met.peak_thrust, abs(thrust[n_]))
 
 
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def _wheel_period(
+    mode, axes, pinv, spin, torque_limit, speed_limit, form, gain, threshold, release, target,
+    cap, off_periods, rows, table_step, table_torque, table_hold, dt, k, ts, tau_att, speed,
+    mstate, motor, work, dump, wmet,
+):  # fmt: skip
+    """The wheels' control period at step k (:func:`~middeck.core.wheels.wheel_control_arrays`):
+    new held motor torques, the management torque in ``dump`` and the dumping metrics; returns
+    the thrusters' torque request and the attitude torque the wheels deliver."""
+    thr, att, tau_m = wheel_control_arrays(
+        mode, axes, pinv, spin, torque_limit, speed_limit, form, gain, threshold, release,
+        target, cap, off_periods, rows, table_step, table_torque, table_hold, dt, k, ts,
+        tau_att, speed, mstate, motor, work,
+    )  # fmt: skip
+    on = tau_m[0] != 0.0 or tau_m[1] != 0.0 or tau_m[2] != 0.0
+    wmet.periods += 1.0
+    if on:
+        wmet.dump_periods += 1.0
+        if wmet.dumping == 0.0:
+            wmet.dump_events += 1.0
+    wmet.dumping = 1.0 if on else 0.0
+    for j in range(3):
+        dump[j] = tau_m[j]
+        wmet.peak_dump_torque[j] = max(wmet.peak_dump_torque[j], abs(tau_m[j]))
+    return thr, att
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def _dump_share(axes, pinv, tau_m):
+    """``A A^+ tau_m``: the management torque the wheels take, which the thrusters add."""
+    s0 = s1 = s2 = 0.0
+    for i in range(axes.shape[0]):
+        um = pinv[i, 0] * tau_m[0] + pinv[i, 1] * tau_m[1] + pinv[i, 2] * tau_m[2]
+        s0 += um * axes[i, 0]
+        s1 += um * axes[i, 1]
+        s2 += um * axes[i, 2]
+    return (s0, s1, s2)
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def _wheel_anti_windup(u_sat, att_wheels, axes, pinv, tau_m):
+    """The attitude channels' achieved torque with wheels: the thrusters' achieved torque less
+    the dumping share they were asked for, plus what the wheels delivered of the attitude
+    torque (zero in ``experiment`` mode)."""
+    share = _dump_share(axes, pinv, tau_m)
+    for j in range(3):
+        u_sat[3 + j] += att_wheels[j] - share[j]
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def _accumulate_wheels(wmet, peak, speed, axes, spin, pinv, mode, st_, tau_w, tau_m):
+    """The wheels' running metrics at t_k (see :data:`WHEEL_METRICS`); ``st_`` holds the source
+    torques and ``tau_w`` the wheels' torque on the body at t_k."""
+    for i in range(speed.size):
+        peak[i] = max(peak[i], abs(speed[i]))
+    h = wheel_momentum_arrays(axes, spin, speed)
+    share = _dump_share(axes, pinv, tau_m)
+    for j in range(3):
+        wmet.peak_momentum[j] = max(wmet.peak_momentum[j], abs(h[j]))
+        tot = 0.0
+        for s in range(N_SOURCES):
+            tot += st_[s, j]
+        if mode != MODE_ATTITUDE:
+            tot += tau_w[j] + share[j]
+        wmet.peak_hold_torque[j] = max(wmet.peak_hold_torque[j], abs(tot))
+    return h
+
+
 @nb.njit(cache=True, error_model="numpy")
 def closed_loop_kernel(
     st, k0, n_steps, dt, hs, p, a, c, rng, record_every, rec, record=True, final=True
@@ -465,7 +581,7 @@ def closed_loop_kernel(
     index ``k // record_every - ceil(k0 / record_every)``. A chunk that is not ``final`` stops
     before the step ``k0 + n_steps``, which the next chunk starts with, so that chunked and
     unchunked runs are identical. A non-finite state or a CM outside the cabin box stops the run
-    with ``st.fault`` set.
+    with ``st.fault`` set. Reaction wheels come with ``c.wheels``; their state is in ``st``.
     """
     m = st.valve.size
     sf = np.empty((N_SOURCES, 3))
@@ -510,6 +626,24 @@ def closed_loop_kernel(
     w = (x[10], x[11], x[12])
     met = st.metrics[0]
     has_field = p.air_field.shell_D.shape[0] > 0  # the air field's checks only when it is on
+    # reaction wheels (none: nw = 0 and every wheel branch is skipped)
+    wp = c.wheels
+    nw = wp.spin_inertia.size
+    w_axes, w_pinv, w_spin, w_mode = wp.axes, wp.pinv, wp.spin_inertia, wp.mode
+    w_tlim, w_slim, w_target, w_cap = wp.torque_limit, wp.speed_limit, wp.target_D, wp.torque_cap
+    w_rows, w_tstep, w_ttorque = wp.profile_rows, wp.table_step, wp.table_torque
+    wheel_speed, wheel_motor, wheel_mgmt = st.wheel_speed, st.wheel_motor, st.wheel_mgmt
+    wheel_dump, wheel_peak = st.wheel_dump, st.wheel_peak
+    wmet = st.wheel_metrics[0]
+    w_prof = np.zeros(nw)
+    wst = WheelStage(
+        w_axes, w_spin, wp.viscous, wp.coulomb, wp.smoothing, wp.inv_inertia_s, wheel_motor,
+        wheel_speed, np.zeros((4, nw)), False,
+    )  # fmt: skip
+    if record and nw > 0 and rec.wheel_speed.shape[1] < nw:
+        raise ValueError("the records hold fewer wheels than the run has")
+    w_att = (0.0, 0.0, 0.0)
+    tau_w1 = (0.0, 0.0, 0.0)
     for i in range(n_steps + (1 if final else 0)):
         k = k0 + i
         j = 2 * i
@@ -532,6 +666,15 @@ def closed_loop_kernel(
             for n_ in range(3):
                 wrench_D[n_] = f_D[n_]
                 wrench_D[3 + n_] = u[3 + n_]
+            if nw > 0:  # the wheels' period: the thrusters get its torque request
+                w_thr, w_att = _wheel_period(
+                    w_mode, w_axes, w_pinv, w_spin, w_tlim, w_slim, wp.management, wp.gain,
+                    wp.threshold, wp.release, w_target, w_cap, wp.off_periods, w_rows, w_tstep,
+                    w_ttorque, wp.table_hold, wp.dt, k, c.ts, (u[3], u[4], u[5]), wheel_speed,
+                    wheel_mgmt, wheel_motor, w_prof, wheel_dump, wmet,
+                )  # fmt: skip
+                for n_ in range(3):
+                    wrench_D[3 + n_] = w_thr[n_]
             if c.drive == 0:
                 if _allocate(
                     c.allocator, alloc_b, c.pinv, c.lift, c.alloc_weights, a.f_min, a.f_max,
@@ -543,10 +686,19 @@ def closed_loop_kernel(
                     c.thesis_a, c.thesis_b, c.thesis_c, c.thesis_d, st.thesis_x, wrench_D,
                     st.thesis_u, u, u_sat,
                 )  # fmt: skip
+            if nw > 0 and c.drive == 0:
+                _wheel_anti_windup(u_sat, w_att, w_axes, w_pinv, wheel_dump)
             for n_ in range(6):
                 integ[n_] = pid_integrate(
                     integ[n_], e[n_], u[n_], u_sat[n_], c.ki[n_], c.tt[n_], c.ts
                 )
+        elif nw > 0 and k % c.ratio == 0:  # no controller: the wheels still follow the profile
+            _wheel_period(
+                w_mode, w_axes, w_pinv, w_spin, w_tlim, w_slim, wp.management, wp.gain,
+                wp.threshold, wp.release, w_target, w_cap, wp.off_periods, w_rows, w_tstep,
+                w_ttorque, wp.table_hold, wp.dt, k, c.ts, (0.0, 0.0, 0.0), wheel_speed,
+                wheel_mgmt, wheel_motor, w_prof, wheel_dump, wmet,
+            )  # fmt: skip
         # 3. voltages
         if a.enabled:
             if c.drive == 0:
@@ -614,7 +766,15 @@ def closed_loop_kernel(
                 st.jet_prev[n_] = fj1[n_]
                 st.jet_prev[3 + n_] = tj1[n_]
             st.jet_prev[6] = 1.0
-        dr1, dv1, dq1, dw1 = flyer_rhs(r, v, q, w, j, hs, p, f_t0, t_t0, fj1, tj1, sf, st_, k * dt)
+        if nw > 0:
+            dr1, dv1, dq1, dw1, tau_w1 = flyer_wheel_rhs(
+                r, v, q, w, wheel_speed, j, hs, p, wst, f_t0, t_t0, fj1, tj1, sf, st_, k * dt,
+                wst.work[0],
+            )  # fmt: skip
+        else:
+            dr1, dv1, dq1, dw1 = flyer_rhs(
+                r, v, q, w, j, hs, p, f_t0, t_t0, fj1, tj1, sf, st_, k * dt
+            )
         # 5. record and accumulate metrics at t_k
         if record and k % record_every == 0:
             ir = k // record_every - first
@@ -634,8 +794,22 @@ def closed_loop_kernel(
                 rec.voltage[ir, n_] = voltage[n_]
             rec.src_force[ir] = sf
             rec.src_torque[ir] = st_
+            if nw > 0:
+                for n_ in range(nw):
+                    rec.wheel_speed[ir, n_] = wheel_speed[n_]
+                    rec.wheel_torque[ir, n_] = wheel_motor[n_]
+                vec.store(
+                    rec.wheel_momentum[ir], wheel_momentum_arrays(w_axes, w_spin, wheel_speed)
+                )
+                for n_ in range(3):
+                    rec.dumping_torque[ir, n_] = wheel_dump[n_]
         ref_k = _reference_now(ref, c.ratio, c.enabled, k, dt)
         _accumulate(met, r, v, ref_k, target, move_dir, c.settle_band, sf, st_, thrust0, k)
+        if nw > 0:
+            _accumulate_wheels(
+                wmet, wheel_peak, wheel_speed, w_axes, w_spin, w_pinv, w_mode, st_, tau_w1,
+                wheel_dump,
+            )  # fmt: skip
         if i == n_steps:
             break
         f_tm, t_tm = _thruster_wrench(wrench, thrust_m)
@@ -651,9 +825,13 @@ def closed_loop_kernel(
             jet_torque_step=djt,
             extrapolate=p.jet_update == 1,
         )
-        r, v, q, w = rk4_finish(
-            r, v, q, w, (dr1, dv1, dq1, dw1), j, dt, hs, p, loads, scratch_f, scratch_t, k
-        )
+        d1 = (dr1, dv1, dq1, dw1)
+        if nw > 0:
+            r, v, q, w = rk4_finish(
+                r, v, q, w, d1, j, dt, hs, p, loads, scratch_f, scratch_t, k, wst
+            )
+        else:
+            r, v, q, w = rk4_finish(r, v, q, w, d1, j, dt, hs, p, loads, scratch_f, scratch_t, k)
         _pack(x, r, v, q, w)
         met.last_step = k + 1
         if has_field and outside_field(x, p):

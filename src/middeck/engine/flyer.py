@@ -48,6 +48,12 @@ from ..core.airfield import (
 )
 from ..core.airjets import disc_intercept_kernel, heald_gain_kernel, tabulated_intercept_kernel
 from ..core.sources import N_SOURCES
+from ..core.wheels import (
+    relative_rate_terms_arrays,
+    rotor_torques_arrays,
+    wheel_accelerations_arrays,
+    wheel_momentum_arrays,
+)
 from . import vec
 
 SOURCES = src.NAMES
@@ -220,7 +226,7 @@ def _rotation_departure(inertia, w_dc, w_n, d):
     )
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", inline="always")
 def flyer_rhs(
     r, v, q, w_dc, j, hs, p, f_thr_D, t_thr_D, f_jet_C, t_jet_C, src_force, src_torque, t
 ):
@@ -229,8 +235,22 @@ def flyer_rhs(
     ``f_jet_C``, ``t_jet_C`` are the jet wrench at this state (see :func:`jets_at`); ``t`` is the
     stage's time, the instant of half-step j (module notes). Writes the per-source forces in C
     and equivalent torques in D, each ``(N_SOURCES, 3)`` in registry order, into ``src_force``
-    and ``src_torque``; returns ``(r_dot, v_dot, q_dot, w_dot)``.
+    and ``src_torque``; returns ``(r_dot, v_dot, q_dot, w_dot)``, ``w_dot = I^-1 sum_s tau_s``
+    (:func:`flyer_loads`).
     """
+    dr, dv, dq, t_sum = flyer_loads(
+        r, v, q, w_dc, j, hs, p, f_thr_D, t_thr_D, f_jet_C, t_jet_C, src_force, src_torque, t
+    )
+    return dr, dv, dq, vec.mat(p.inv_inertia, t_sum)
+
+
+@nb.njit(cache=True, error_model="numpy")
+def flyer_loads(
+    r, v, q, w_dc, j, hs, p, f_thr_D, t_thr_D, f_jet_C, t_jet_C, src_force, src_torque, t
+):
+    """:func:`flyer_rhs` before the inverse inertia: ``(r_dot, v_dot, q_dot, T)`` with
+    ``T = t_thr_D + sum_s tau_s`` [N m] in D, the torque the locked-inertia equation
+    ``I omega_DC_dot = T`` balances (the wheels' form divides by ``I_s`` instead)."""
     m = p.mass
     en = p.enabled
     inertia = p.inertia
@@ -292,7 +312,92 @@ def flyer_rhs(
     f_sum, t_sum = _put(sf, st, src.I_AIR_JETS, en, f_jet_C, t_jet, f_sum, t_sum)
     f_sum, t_sum = _put(sf, st, src.I_CABIN_DRAG, en, f_cab, zero, f_sum, t_sum)
     f_sum, t_sum = _put(sf, st, src.I_AIR_FIELD, en, f_af, t_af, f_sum, t_sum)
-    return v, vec.scale(1.0 / m, f_sum), vec.qdot(q, w_dc), vec.mat(p.inv_inertia, t_sum)
+    return v, vec.scale(1.0 / m, f_sum), vec.qdot(q, w_dc), t_sum
+
+
+class WheelStage(NamedTuple):
+    """The reaction wheels as the free-flyer's right-hand side sees them (docs/wheels.md), SI.
+
+    Bound once per chunk from a :class:`~middeck.core.wheels.WheelParams` and the run's state
+    (W wheels); :func:`rk4_finish` advances ``speed`` in place.
+    """
+
+    axes: np.ndarray  # (W, 3) unit spin axes in D
+    spin_inertia: np.ndarray  # (W,) [kg m^2] rotor inertia J about its axis
+    viscous: np.ndarray  # (W,) [N m s/rad]
+    coulomb: np.ndarray  # (W,) [N m]
+    smoothing: np.ndarray  # (W,) [rad/s]
+    inv_inertia_s: np.ndarray  # (3, 3) (I - sum_i J_i a_i a_i^T)^-1
+    motor: np.ndarray  # (W,) [N m] motor torques, held over the step
+    speed: np.ndarray  # (W,) [rad/s] speeds relative to the body at the step's start
+    work: np.ndarray  # (4, W): a stage's speed rates, the RK4 sum, a stage's speeds, net torques
+    held: bool  # speeds held by their motors (a survey): only -omega_DI x h reaches the body
+
+
+@nb.njit(cache=True, error_model="numpy")
+def flyer_wheel_rhs(
+    r, v, q, w_dc, speed, j, hs, p, wh, f_thr_D, t_thr_D, f_jet_C, t_jet_C, src_force,
+    src_torque, t, speed_dot,
+):  # fmt: skip
+    """:func:`flyer_rhs` of a free-flyer with reaction wheels at speeds ``speed`` (W,).
+
+    The relative-rate form with wheels (docs/wheels.md, :mod:`middeck.core.wheels`)::
+
+        I_s omega_DC_dot = T + tau_w,   Omega_dot_i = u_i / J_i - a_i . (omega_DC_dot + beta)
+        tau_w = -sum_i a_i u_i - omega_DI x h + sum_i J_i a_i (a_i . beta)
+
+    T is :func:`flyer_loads`' torque. The host enters the wheel terms as the enabled sources see
+    it: the cabin's rate ``omega_BI = en_oo omega_n + en_hr (omega_B - omega_n)`` and angular
+    acceleration ``alpha_BI = en_drag alpha_drag + en_srp alpha_srp + en_gg alpha_gg +
+    en_hr alpha_gyro`` (in D), ``beta = alpha_BI + omega_BI x omega_DC`` and ``omega_DI =
+    omega_DC + omega_BI``: with every source on these are the host's true rate and acceleration;
+    a source switched off takes its wheel terms with it. The rotors' net torques ``u`` are the
+    held motor torques ``wh.motor`` plus friction at ``speed``.
+
+    With ``wh.held`` the motors hold the speeds (``Omega_dot = 0``): the body then obeys
+    ``I omega_DC_dot = T - omega_DI x h`` with the locked inertia.
+
+    Writes ``Omega_dot`` into ``speed_dot`` (W,) and, like :func:`flyer_rhs`, the per-source
+    loads; returns ``(r_dot, v_dot, q_dot, w_dot, tau_w)``.
+    """
+    en = p.enabled
+    w_n = vec.load(hs.omega_nominal_B[j])
+    d = vec.sub(vec.load(hs.omega_B[j]), w_n)
+    e_hr = en[src.I_HOST_ROTATION]
+    w_host = vec.add(vec.scale(en[src.I_ORBITAL_OFFSET], w_n), vec.scale(e_hr, d))
+    a_host = vec.add(
+        vec.add(
+            vec.scale(en[src.I_DRAG], vec.load(hs.alpha_drag[j])),
+            vec.scale(en[src.I_SRP], vec.load(hs.alpha_srp[j])),
+        ),
+        vec.add(
+            vec.scale(en[src.I_GRAVITY_GRADIENT], vec.load(hs.alpha_gg[j])),
+            vec.scale(e_hr, vec.load(hs.alpha_gyro[j])),
+        ),
+    )
+    w_bd = vec.qrotate_inv(q, w_host)
+    if wh.held:
+        h = wheel_momentum_arrays(wh.axes, wh.spin_inertia, speed)
+        tau_w = vec.scale(-1.0, vec.cross(vec.add(w_dc, w_bd), h))
+        dr, dv, dq, t_sum = flyer_loads(
+            r, v, q, w_dc, j, hs, p, f_thr_D, vec.add(t_thr_D, tau_w), f_jet_C, t_jet_C,
+            src_force, src_torque, t,
+        )  # fmt: skip
+        for i in range(speed_dot.size):
+            speed_dot[i] = 0.0
+        return dr, dv, dq, vec.mat(p.inv_inertia, t_sum), tau_w
+    u_net = wh.work[3]
+    rotor_torques_arrays(wh.viscous, wh.coulomb, wh.smoothing, wh.motor, speed, u_net)
+    tau_w, beta = relative_rate_terms_arrays(
+        wh.axes, wh.spin_inertia, w_dc, w_bd, vec.qrotate_inv(q, a_host), 1.0, speed, u_net
+    )
+    dr, dv, dq, t_sum = flyer_loads(
+        r, v, q, w_dc, j, hs, p, f_thr_D, vec.add(t_thr_D, tau_w), f_jet_C, t_jet_C, src_force,
+        src_torque, t,
+    )  # fmt: skip
+    dw = vec.mat(wh.inv_inertia_s, t_sum)
+    wheel_accelerations_arrays(wh.axes, wh.spin_inertia, u_net, vec.add(dw, beta), speed_dot)
+    return dr, dv, dq, dw, tau_w
 
 
 class Records(NamedTuple):
@@ -345,12 +450,17 @@ class StageLoads(NamedTuple):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def rk4_finish(r, v, q, w, d1, j, h, hs, p, loads, sf, st, k):
+def rk4_finish(r, v, q, w, d1, j, h, hs, p, loads, sf, st, k, wheels=None):
     """Stages 2-4 of the free-flyer's RK4 step from the first stage's derivatives, and the step.
 
     ``d1 = (dr1, dv1, dq1, dw1)`` at half-step index j, global step k (time ``k h``); ``loads``
     is a :class:`StageLoads`; ``sf``, ``st`` are scratch (N_SOURCES, 3). Returns the new
     ``(r, v, q, w)``, the quaternion normalised.
+
+    ``wheels``, a :class:`WheelStage`, adds the wheel speeds to the state: the first stage's
+    rates are in ``wheels.work[0]`` (from :func:`flyer_wheel_rhs`, which every stage then uses),
+    and ``wheels.speed`` is advanced in place. Without it (None) the function is compiled
+    without the wheels (numba prunes the branches), as fast as before they existed.
     """
     dr1, dv1, dq1, dw1 = d1
     t_mid = (2 * k + 1) * (0.5 * h)
@@ -364,7 +474,16 @@ def rk4_finish(r, v, q, w, d1, j, h, hs, p, loads, sf, st, k):
     else:
         fj, tj = jets_at(r2, q2, p)
     v2, w2 = vec.axpy(0.5 * h, dv1, v), vec.axpy(0.5 * h, dw1, w)
-    dr2, dv2, dq2, dw2 = flyer_rhs(r2, v2, q2, w2, j + 1, hs, p, f_m, t_m, fj, tj, sf, st, t_mid)
+    if wheels is None:
+        dr2, dv2, dq2, dw2 = flyer_rhs(
+            r2, v2, q2, w2, j + 1, hs, p, f_m, t_m, fj, tj, sf, st, t_mid
+        )
+    else:
+        ws = wheels.work  # rows: stage rates, RK4 sum, stage speeds (see WheelStage)
+        _wheel_stage_speeds(wheels.speed, ws, 0.5 * h, 1.0)
+        dr2, dv2, dq2, dw2, _ = flyer_wheel_rhs(
+            r2, v2, q2, w2, ws[2], j + 1, hs, p, wheels, f_m, t_m, fj, tj, sf, st, t_mid, ws[0]
+        )
     r3, q3 = vec.axpy(0.5 * h, dr2, r), vec.qaxpy(0.5 * h, dq2, q)
     if loads.extrapolate:  # inline, not a helper taking p: see jets_wrench
         fj = vec.axpy(0.5, loads.jet_force_step, loads.jet_force)
@@ -372,7 +491,16 @@ def rk4_finish(r, v, q, w, d1, j, h, hs, p, loads, sf, st, k):
     else:
         fj, tj = jets_at(r3, q3, p)
     v3, w3 = vec.axpy(0.5 * h, dv2, v), vec.axpy(0.5 * h, dw2, w)
-    dr3, dv3, dq3, dw3 = flyer_rhs(r3, v3, q3, w3, j + 1, hs, p, f_m, t_m, fj, tj, sf, st, t_mid)
+    if wheels is None:
+        dr3, dv3, dq3, dw3 = flyer_rhs(
+            r3, v3, q3, w3, j + 1, hs, p, f_m, t_m, fj, tj, sf, st, t_mid
+        )
+    else:
+        ws = wheels.work
+        _wheel_stage_speeds(wheels.speed, ws, 0.5 * h, 2.0)
+        dr3, dv3, dq3, dw3, _ = flyer_wheel_rhs(
+            r3, v3, q3, w3, ws[2], j + 1, hs, p, wheels, f_m, t_m, fj, tj, sf, st, t_mid, ws[0]
+        )
     r4, q4 = vec.axpy(h, dr3, r), vec.qaxpy(h, dq3, q)
     if loads.extrapolate:  # inline, not a helper taking p: see jets_wrench
         fj = vec.axpy(1.0, loads.jet_force_step, loads.jet_force)
@@ -380,13 +508,39 @@ def rk4_finish(r, v, q, w, d1, j, h, hs, p, loads, sf, st, k):
     else:
         fj, tj = jets_at(r4, q4, p)
     v4, w4 = vec.axpy(h, dv3, v), vec.axpy(h, dw3, w)
-    dr4, dv4, dq4, dw4 = flyer_rhs(r4, v4, q4, w4, j + 2, hs, p, f_1, t_1, fj, tj, sf, st, t_end)
+    if wheels is None:
+        dr4, dv4, dq4, dw4 = flyer_rhs(
+            r4, v4, q4, w4, j + 2, hs, p, f_1, t_1, fj, tj, sf, st, t_end
+        )
+    else:
+        ws = wheels.work
+        _wheel_stage_speeds(wheels.speed, ws, h, 2.0)
+        dr4, dv4, dq4, dw4, _ = flyer_wheel_rhs(
+            r4, v4, q4, w4, ws[2], j + 2, hs, p, wheels, f_1, t_1, fj, tj, sf, st, t_end, ws[0]
+        )
+        sp = wheels.speed
+        for i in range(sp.size):
+            sp[i] = sp[i] + h / 6.0 * (ws[1, i] + ws[0, i])
     return (
         _rk4(r, dr1, dr2, dr3, dr4, h),
         _rk4(v, dv1, dv2, dv3, dv4, h),
         vec.qnormalize(_rk4q(q, dq1, dq2, dq3, dq4, h)),
         _rk4(w, dw1, dw2, dw3, dw4, h),
     )
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def _wheel_stage_speeds(speed, ws, c, weight):
+    """RK4 bookkeeping of the wheel speeds before a stage: add the previous stage's rates
+    ``ws[0]`` with ``weight`` to the sum ``ws[1]`` (the first stage sets it) and put the next
+    stage's speeds ``speed + c ws[0]`` in ``ws[2]``."""
+    for i in range(speed.size):
+        d = ws[0, i]
+        if weight == 1.0:
+            ws[1, i] = d
+        else:
+            ws[1, i] += weight * d
+        ws[2, i] = speed[i] + c * d
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
@@ -432,7 +586,9 @@ def stop_outside_field(x, p, fault, k):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def drift_kernel(state, k0, n_steps, dt, hs, p, record_every, rec, fault, stop_on_exit, hold):
+def drift_kernel(
+    state, k0, n_steps, dt, hs, p, record_every, rec, fault, stop_on_exit, hold, wheels=None
+):
     """Open-loop drift of one free-flyer for ``n_steps`` from global step ``k0``.
 
     ``hs`` holds host series at half-steps ``2 k0 .. 2 (k0 + n_steps)``. Samples at global steps
@@ -442,7 +598,9 @@ def drift_kernel(state, k0, n_steps, dt, hs, p, record_every, rec, fault, stop_o
     the run, leaving the failing state in ``state``; leaving the box stops it if
     ``stop_on_exit``, and leaving the air field stops it under its ``outside = "stop"``
     (``FAULT_LEFT_FIELD``). With ``hold`` the free-flyer is held at its initial state (disturbances
-    evaluated at home, at rest).
+    evaluated at home, at rest). ``wheels``, a :class:`WheelStage` with ``held`` set, adds the
+    gyroscopic torque ``-omega_DI x h`` of reaction wheels held at their speeds (a survey has no
+    controller to drive them); without it there are none.
     """
     zero = (0.0, 0.0, 0.0)
     no_loads = StageLoads(zero, zero, zero, zero, zero, zero, zero, zero, False)
@@ -459,7 +617,13 @@ def drift_kernel(state, k0, n_steps, dt, hs, p, record_every, rec, fault, stop_o
         k = k0 + i
         j = 2 * i
         fj, tj = jets_at(r, q, p)
-        dr1, dv1, dq1, dw1 = flyer_rhs(r, v, q, w, j, hs, p, zero, zero, fj, tj, sf, st, k * dt)
+        if wheels is None:
+            dr1, dv1, dq1, dw1 = flyer_rhs(r, v, q, w, j, hs, p, zero, zero, fj, tj, sf, st, k * dt)
+        else:
+            dr1, dv1, dq1, dw1, _ = flyer_wheel_rhs(
+                r, v, q, w, wheels.speed, j, hs, p, wheels, zero, zero, fj, tj, sf, st, k * dt,
+                wheels.work[0],
+            )  # fmt: skip
         if k % record_every == 0:
             ir = k // record_every - first
             vec.store(rec.position[ir], r)
@@ -475,9 +639,13 @@ def drift_kernel(state, k0, n_steps, dt, hs, p, record_every, rec, fault, stop_o
             if stop_outside_field(state, p, fault, k):
                 return
             continue
-        r, v, q, w = rk4_finish(
-            r, v, q, w, (dr1, dv1, dq1, dw1), j, dt, hs, p, no_loads, scratch_f, scratch_t, k
-        )
+        d1 = (dr1, dv1, dq1, dw1)
+        if wheels is None:
+            r, v, q, w = rk4_finish(r, v, q, w, d1, j, dt, hs, p, no_loads, scratch_f, scratch_t, k)
+        else:
+            r, v, q, w = rk4_finish(
+                r, v, q, w, d1, j, dt, hs, p, no_loads, scratch_f, scratch_t, k, wheels
+            )
         _pack(state, r, v, q, w)
         if check_step(state, r, p.box_min, p.box_max, fault, k, stop_on_exit):
             return

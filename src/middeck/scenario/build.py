@@ -416,6 +416,7 @@ def loop_params(s: Scenario, step: dict | None = None):
         latency_steps=round(s.sensor.latency_s / dt),
         pos_noise=s.sensor.position_noise_m,
         att_noise=s.sensor.attitude_noise_rad,
+        wheels=loop_wheel_params(s),
     )
     return act, ctl, names
 
@@ -492,6 +493,56 @@ def wheel_params(s: Scenario):
     )
 
 
+def loop_wheel_params(s: Scenario):
+    """The wheels the closed loop flies (``ControlParams.wheels``).
+
+    :func:`wheel_params` when ``wheels.enabled``, else a bundle with no wheels (W = 0, the
+    kernel skips every wheel branch). With the controller off (or no thrusters) nothing can
+    take the dumped momentum, so the dumping caps are zero: the wheels follow the profile, and
+    momentum management asks for nothing.
+    """
+    from ..core.wheels import make_wheel_params
+
+    if not s.wheels.enabled:
+        return make_wheel_params(
+            s.freeflyer.inertia_matrix, np.zeros((0, 3)), [], [], [], dt=s.simulation.dt_s,
+            enabled=False,
+        )  # fmt: skip
+    p = wheel_params(s)
+    if not (s.control.enabled and s.thrusters.enabled):
+        p = p._replace(torque_cap=np.zeros(3))
+    return p
+
+
+_ALONG_CACHE: dict[str, np.ndarray] = {}
+
+
+def wheel_authority_along(s: Scenario) -> np.ndarray:
+    """(W,) [N m] the thrusters' pure-torque authority along each wheel axis, both ways (the
+    smaller of +a_i and -a_i; :func:`~middeck.core.wheels.pure_torque_authority`); zeros with
+    the thrusters off. Cached by the thruster, cabin, free-flyer and wheel settings."""
+    import json
+
+    from ..core.wheels import pure_torque_authority
+
+    units = s.wheels.units
+    if not (len(units) and s.thrusters.enabled):
+        return np.zeros(len(units))
+    d = s.to_dict()
+    key = json.dumps(
+        [d["thrusters"], d["cabin"], d["freeflyer"], [u.axis_D for u in units]], sort_keys=True
+    )
+    if key not in _ALONG_CACHE:
+        if len(_ALONG_CACHE) > 256:
+            _ALONG_CACHE.clear()
+        lo, hi = thruster_bounds(s)
+        axes = np.array([u.axis_D for u in units], dtype=float)
+        b = allocation_map(s)
+        both = pure_torque_authority(b, hi, lo, np.concatenate([axes, -axes]))
+        _ALONG_CACHE[key] = np.minimum(both[: len(units)], both[len(units) :])
+    return _ALONG_CACHE[key].copy()
+
+
 def wheel_budget(s: Scenario, peak_torque_D=(0.0, 0.0, 0.0)) -> dict:
     """The wheels' static sizing numbers (issue 17 requirements), SI.
 
@@ -506,7 +557,7 @@ def wheel_budget(s: Scenario, peak_torque_D=(0.0, 0.0, 0.0)) -> dict:
     [N m] pure-torque authority per axis; ``cap_D`` (3,) [N m] dumping caps; ``need_D`` (3,)
     [N m] the largest dumping request (proportional: ``K`` times a full wheel, uncapped; impulse:
     the caps); ``margin_D`` (3,) dumping margins;
-    ``authority_along`` (W,) [N m] pure-torque authority along each wheel axis;
+    ``authority_along`` (W,) [N m] pure-torque authority along each wheel axis (both ways);
     ``full_dump_time`` (W,) [s] time to empty each full wheel with the pure torque left along its
     axis; ``full_dump_time_law`` (W,) [s] the same under the capped proportional law down to the
     release level (inf without management or with the impulse form).
@@ -524,12 +575,8 @@ def wheel_budget(s: Scenario, peak_torque_D=(0.0, 0.0, 0.0)) -> dict:
         need = np.where(capacity > 0, p.torque_cap, 0.0)
     else:
         need = np.zeros(3)
-    if len(s.wheels.units) and s.thrusters.enabled:
-        lo, hi = thruster_bounds(s)
-        along = wh.pure_torque_authority(allocation_map(s), hi, lo, p.axes)
-    else:
-        along = np.zeros(len(s.wheels.units))
-    dist_along = np.abs(p.axes @ peak) if p.axes.size else np.zeros(0)
+    along = wheel_authority_along(s)
+    dist_along = np.abs(p.axes) @ peak if p.axes.size else np.zeros(0)  # the worst signs
     h_full = p.spin_inertia * p.speed_limit
     law = np.full(h_full.shape, np.inf)
     if m.form == "proportional" and h_full.size and p.release > 0:

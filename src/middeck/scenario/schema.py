@@ -1639,12 +1639,6 @@ class Wheels(Section):
 def _wheels_fit(s):
     """Cross-checks of [wheels] against the free-flyer and the step (called by Scenario)."""
     w = s.wheels
-    if w.enabled:
-        raise _KeyedError(
-            "wheels.enabled",
-            "reaction wheels are not yet part of the closed-loop run (issue 17, phase B); keep "
-            "false (the wheel set is validated and built, see docs/wheels.md)",
-        )
     inertia = s.freeflyer.inertia_matrix.copy()
     for i, u in enumerate(w.units):
         a = np.asarray(u.axis_D)

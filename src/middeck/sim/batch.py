@@ -41,8 +41,15 @@ RECORDABLE = (
     "force_command",
     "torque_command",
     *src.output_variables(),
+    "wheel_speed",
+    "wheel_torque",
+    "wheel_momentum",
+    "dumping_torque",
 )
 """Time series a run can record."""
+
+WHEEL_RECORDS = ("wheel_speed", "wheel_torque", "wheel_momentum", "dumping_torque")
+"""The reaction wheels' series (recordable when the scenario's wheels are enabled)."""
 
 STATUS = {0: "ok", 1: "non-finite", 2: "left the cabin", 3: "left the air field"}
 """Run status codes (the kernels' fault codes) and their names."""
@@ -73,11 +80,31 @@ class RunResult:
         return self.status == FAULT_NONE
 
 
-def check_recordable(names: Sequence[str]) -> list[str]:
+def check_recordable(names: Sequence[str], wheels: bool = True) -> list[str]:
+    """The names, checked against :data:`RECORDABLE` (ValueError naming the bad ones); the
+    wheels' series need ``wheels`` (a scenario with wheels enabled)."""
     bad = [n for n in names if n not in RECORDABLE]
     if bad:
         raise ValueError(f"cannot record {bad}; allowed: {list(RECORDABLE)}")
+    if not wheels and any(n in WHEEL_RECORDS for n in names):
+        raise ValueError(
+            f"cannot record {[n for n in names if n in WHEEL_RECORDS]}: the scenario has no "
+            "reaction wheels (wheels.enabled = false)"
+        )
     return list(names)
+
+
+def default_record(scenario: Scenario) -> tuple[str, ...]:
+    """Every series a single run of ``scenario`` records by default: all of
+    :data:`RECORDABLE`, the wheels' only when it has wheels."""
+    if scenario.wheels.enabled:
+        return RECORDABLE
+    return tuple(n for n in RECORDABLE if n not in WHEEL_RECORDS)
+
+
+def n_wheels(scenario: Scenario) -> int:
+    """Wheels a run of the scenario flies (0 when they are not enabled)."""
+    return len(scenario.wheels.units) if scenario.wheels.enabled else 0
 
 
 class _Cache:
@@ -93,7 +120,15 @@ class _Cache:
             [
                 {
                     k: d[k]
-                    for k in ("thrusters", "allocation", "control", "sensor", "freeflyer", "cabin")
+                    for k in (
+                        "thrusters",
+                        "allocation",
+                        "control",
+                        "sensor",
+                        "freeflyer",
+                        "cabin",
+                        "wheels",
+                    )
                 },
                 d["simulation"]["dt_s"],
                 step,
@@ -145,9 +180,10 @@ def iter_runs(
     chunk_steps : steps integrated per chunk; bounds the memory of the host series.
     progress : called with the number of runs finished after each block.
     """
-    record = check_recordable(record)
     if not specs:
+        check_recordable(record)
         return
+    record = check_recordable(record, any(n_wheels(r.scenario) for r in specs))
     dt, steps = _common_clock(specs)
     cache = _Cache()
     for start in range(0, len(specs), block_size):
@@ -185,7 +221,8 @@ def _run_block(block, start, dt, steps, record, every, chunk_steps, cache):
     n_rec = steps // every + 1
     want_records = bool(record)
     m = max(len(r["names"]) for r in runs)
-    dummy = cl.allocate_loop_records(1, m)
+    w = max(n_wheels(r["spec"].scenario) for r in runs)
+    dummy = cl.allocate_loop_records(1, m, w)
     k0 = 0
     while True:
         n = min(chunk_steps, steps - k0)
@@ -193,7 +230,7 @@ def _run_block(block, start, dt, steps, record, every, chunk_steps, cache):
         first = -(-k0 // every)
         last = (k0 + n) // every if final else (k0 + n - 1) // every
         rows = max(0, last - first + 1)
-        rec = cl.allocate_loop_records(max(rows, 1), m) if want_records else None
+        rec = cl.allocate_loop_records(max(rows, 1), m, w) if want_records else None
         for host in hosts.values():
             hs, host["state"] = propagate_host(
                 host["config"], n, dt, start_step=k0, state=host["state"]
@@ -233,6 +270,7 @@ def _run_block(block, start, dt, steps, record, every, chunk_steps, cache):
 def _collect(r, rec, rows, first, n_rec, record):
     """Copy this chunk's requested rows into the run's output arrays."""
     m = len(r["names"])
+    w = n_wheels(r["spec"].scenario)
     fields = {
         "position": rec.position,
         "velocity": rec.velocity,
@@ -243,10 +281,14 @@ def _collect(r, rec, rows, first, n_rec, record):
         "voltage": rec.voltage[:, :m],
         "force_command": rec.force_command,
         "torque_command": rec.torque_command,
+        "wheel_speed": rec.wheel_speed[:, :w],
+        "wheel_torque": rec.wheel_torque[:, :w],
+        "wheel_momentum": rec.wheel_momentum,
+        "dumping_torque": rec.dumping_torque,
     }
     for name in record:
         if r["out"][name] is None:
-            shape = record_shape(name, m)
+            shape = record_shape(name, m, w)
             r["out"][name] = np.full((n_rec,) + shape, np.nan)
         out = r["out"][name]
         if name == "attitude":
@@ -264,8 +306,11 @@ def _collect(r, rec, rows, first, n_rec, record):
         out[first : first + rows] = block
 
 
-def record_shape(name: str, m: int) -> tuple[int, ...]:
-    return (m,) if name in ("thrust", "valve_position", "voltage") else (3,)
+def record_shape(name: str, m: int, w: int = 0) -> tuple[int, ...]:
+    """The shape of one sample of a series: per thruster (m), per wheel (w) or a vector."""
+    if name in ("thrust", "valve_position", "voltage"):
+        return (m,)
+    return (w,) if name in ("wheel_speed", "wheel_torque") else (3,)
 
 
 def _result(index, r, dt, every, cache) -> RunResult:

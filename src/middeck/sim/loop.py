@@ -7,6 +7,7 @@ import math
 import numpy as np
 
 from ..core.thruster import ppoly_eval
+from ..core.wheels import initial_management_state
 from ..engine import closed_loop as cl
 from ..engine.flyer import FAULT_NONE, initial_flyer_state
 from ..scenario import build
@@ -15,7 +16,8 @@ from . import requirements as rq
 
 
 def initial_loop_state(act, ctl, rng) -> cl.LoopState:
-    """Released at home, at rest; valves at neutral; noise processes drawn stationary."""
+    """Released at home, at rest; valves at neutral; noise processes drawn stationary; the
+    wheels (``ctl.wheels``) at their initial speeds, not dumping."""
     m = act.positions_D.shape[0]
     valve = np.clip(act.neutral + act.calibration, 0.0, act.travel)
     lag = np.array(
@@ -32,6 +34,7 @@ def initial_loop_state(act, ctl, rng) -> cl.LoopState:
     sample = np.concatenate([flyer[0:3], flyer[6:10]])
     nbuf = ctl.latency_steps // ctl.sensor_ratio + 1
     metrics = cl.new_metrics()
+    wheels = ctl.wheels
     return cl.LoopState(
         flyer=flyer,
         valve=valve,
@@ -55,6 +58,12 @@ def initial_loop_state(act, ctl, rng) -> cl.LoopState:
         work=np.zeros((5, 6)),
         metrics=metrics,
         fault=np.array([FAULT_NONE, 0, -1], dtype=np.int64),
+        wheel_speed=wheels.initial_speed.copy(),
+        wheel_motor=np.zeros(wheels.spin_inertia.size),
+        wheel_mgmt=initial_management_state(),
+        wheel_dump=np.zeros(3),
+        wheel_peak=np.abs(wheels.initial_speed),
+        wheel_metrics=cl.new_wheel_metrics(),
     )
 
 
@@ -99,6 +108,7 @@ def run_summary(scenario: Scenario, st, step, ctl, dt, static=None) -> dict:
         "air_field_outside_s": None,
         "air_field_first_outside_s": None,
     }
+    out["wheels"] = wheel_summary(scenario, st, ctl) if scenario.wheels.enabled else None
     if scenario.disturbances.air_field.enabled:
         first = met["first_outside_field"]
         out["air_field_outside_s"] = float(met["outside_field_steps"] * dt)
@@ -112,3 +122,48 @@ def run_summary(scenario: Scenario, st, step, ctl, dt, static=None) -> dict:
         out["overshoot_m"] = float(met["overshoot"])
         out["settle_band_m"] = scenario.control.settle_band_m
     return out
+
+
+def _finite(values) -> list[float | None]:
+    """A JSON-friendly list: ``None`` for an infinite value."""
+    return [None if not math.isfinite(v) else float(v) for v in np.atleast_1d(values)]
+
+
+def wheel_summary(scenario: Scenario, st, ctl) -> dict:
+    """The wheels' part of a run's summary, from the kernel's wheel metrics (docs/wheels.md).
+
+    Per wheel: its peak speed and the fraction of its limit, its final speed, the pure-torque
+    authority along its axis and the time to empty it when full (from that authority less the
+    peak torque the thrusters hold, along the axis; ``None``: never). Per D axis: the peak
+    momentum, the capacity, the peak torque the thrusters hold besides dumping (environment, and
+    in ``experiment`` mode the wheels' reaction), the pure-torque authority, the dumping need
+    and the dumping margin (``None``: no need on that axis). And the dumping: the control
+    periods with a dumping torque (their fraction), the times it started, its peak torque.
+    """
+    wm = st.wheel_metrics[0]
+    p = ctl.wheels
+    hold = np.asarray(wm["peak_hold_torque"], dtype=float)
+    budget = build.wheel_budget(scenario, hold)
+    periods = float(wm["periods"])
+    return {
+        "names": [u.name for u in scenario.wheels.units],
+        "mode": scenario.wheels.mode,
+        "management": scenario.wheels.management.form,
+        "speed_limit_rad_s": p.speed_limit.tolist(),
+        "peak_speed_rad_s": st.wheel_peak.tolist(),
+        "peak_speed_fraction": (st.wheel_peak / p.speed_limit).tolist(),
+        "final_speed_rad_s": st.wheel_speed.tolist(),
+        "peak_momentum_Nms": np.asarray(wm["peak_momentum"]).tolist(),
+        "capacity_Nms": budget["capacity_D"].tolist(),
+        "peak_hold_torque_Nm": hold.tolist(),
+        "authority_Nm": budget["authority_D"].tolist(),
+        "need_Nm": budget["need_D"].tolist(),
+        "dumping_margin": _finite(budget["margin_D"]),
+        "authority_along_Nm": budget["authority_along"].tolist(),
+        "full_dump_time_s": _finite(budget["full_dump_time"]),
+        "full_dump_time_law_s": _finite(budget["full_dump_time_law"]),
+        "dump_periods": int(wm["dump_periods"]),
+        "dump_fraction": float(wm["dump_periods"] / periods) if periods else 0.0,
+        "dump_events": int(wm["dump_events"]),
+        "peak_dump_torque_Nm": np.asarray(wm["peak_dump_torque"]).tolist(),
+    }

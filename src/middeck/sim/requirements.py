@@ -37,6 +37,7 @@ class Check:
     gating : whether it decides the verdict (False: a design target).
     priority : among failing checks, lower is named first (a count of runs that left the cabin
         follows the margins that explain it).
+    digits : significant figures of the value's text (a fraction near its limit needs more).
     """
 
     key: str
@@ -48,6 +49,7 @@ class Check:
     detail: str = ""
     gating: bool = True
     priority: int = 0
+    digits: int = 3
 
     @property
     def ok(self) -> bool:
@@ -66,7 +68,7 @@ class Check:
         return math.inf if v <= 0 else self.limit / v
 
     def value_text(self) -> str:
-        return format_value(self.value, self.unit)
+        return format_value(self.value, self.unit, self.digits)
 
     def limit_text(self) -> str:
         return f"{self.sense} {format_value(self.limit, self.unit)}"
@@ -216,9 +218,67 @@ def run_checks(scenario: Scenario, hold: dict, step: dict | None = None) -> list
             detail=f"max {hold['max_position_error_m'] * 1e3:.3g} mm",
         )
     )
+    if scenario.wheels.enabled and hold.get("wheels"):
+        checks.extend(wheel_checks(scenario, hold["wheels"]))
     if step is not None and step.get("step"):
         checks.extend(step_checks(scenario, step))
     return checks
+
+
+def wheel_checks(scenario: Scenario, wheels: dict) -> list[Check]:
+    """The reaction wheels' requirements (issue 17, docs/wheels.md) from a run summary's
+    ``wheels`` part: every wheel within its speed limit over the run; the torque authority left
+    for dumping after the disturbances, per axis; the time to empty a full wheel (gating when
+    ``wheels.requirements.max_dump_time_s`` is given, a design target otherwise)."""
+    req = scenario.wheels.requirements
+    names = wheels["names"]
+    frac = wheels["peak_speed_fraction"]
+    i = int(np.argmax(frac))
+    out = [
+        Check(
+            key="wheel_speed",
+            name="wheel speed within its limit (peak over the run)",
+            value=float(frac[i]),
+            limit=1.0,
+            sense="<=",
+            detail=(
+                f"{names[i]} {wheels['peak_speed_rad_s'][i]:.4g} of "
+                f"{wheels['speed_limit_rad_s'][i]:.4g} rad/s"
+            ),
+            digits=4,
+        )
+    ]
+    for j, ax in enumerate(AXES):
+        m = wheels["dumping_margin"][j]
+        out.append(
+            Check(
+                key=f"dumping_margin_{ax}",
+                name=f"torque left for dumping, about {ax}",
+                value=math.inf if m is None else m,
+                limit=req.min_dumping_margin,
+                sense=">=",
+                detail=(
+                    f"({wheels['authority_Nm'][j]:.3g} - {wheels['peak_hold_torque_Nm'][j]:.3g})"
+                    f" / {wheels['need_Nm'][j]:.3g} N m"
+                ),
+            )
+        )
+    times = [math.inf if t is None else t for t in wheels["full_dump_time_s"]]
+    k = int(np.argmax(times))
+    law = wheels["full_dump_time_law_s"][k]
+    out.append(
+        Check(
+            key="wheel_dump_time",
+            name="time to dump a full wheel",
+            value=None if math.isinf(times[k]) else times[k],
+            limit=math.inf if req.max_dump_time_s is None else req.max_dump_time_s,
+            sense="<=",
+            unit="s",
+            detail=f"{names[k]}" + ("" if law is None else f"; {law:.3g} s under the law"),
+            gating=req.max_dump_time_s is not None,
+        )
+    )
+    return out
 
 
 def step_checks(scenario: Scenario, step: dict) -> list[Check]:
@@ -282,7 +342,8 @@ def batch_checks(ds, base: Scenario) -> dict[str, np.ndarray]:
     """Per requirement of a batch or sweep Dataset: a boolean array over its runs (True = met).
 
     ``ds`` has ``status`` (run), ``margin_force``/``margin_torque`` (run, axis),
-    ``rms_position_error_m``, ``peak_speed_m_s`` and ``runaway_energy_J`` (run).
+    ``rms_position_error_m``, ``peak_speed_m_s`` and ``runaway_energy_J`` (run); with wheels
+    also ``wheel_peak_speed_fraction`` (run, wheel) and ``dumping_margin`` (run, axis).
     """
     req = base.requirements
     ok = np.asarray(ds.status.values) == 0
@@ -302,6 +363,12 @@ def batch_checks(ds, base: Scenario) -> dict[str, np.ndarray]:
         )
         <= req.impact_energy_limit_J,
     }
+    if "wheel_peak_speed_fraction" in ds:
+        frac = np.asarray(ds.wheel_peak_speed_fraction.values)
+        met["wheel speed within its limit"] = np.max(frac, axis=1) <= 1.0
+        lim = base.wheels.requirements.min_dumping_margin
+        dm = np.asarray(ds.dumping_margin.values, dtype=float)
+        met[f"dumping margin >= {lim:g} on every axis"] = np.nanmin(dm, axis=1) >= lim
     out = {"completed without fault": ok}
     out.update({k: np.asarray(v) & ok for k, v in met.items()})
     return out

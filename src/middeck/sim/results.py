@@ -27,11 +27,12 @@ TIME_ATTRS = {
 AXIS_ATTRS = {"long_name": "vector component along the x, y and z axes of the variable's frame"}
 THRUSTER_ATTRS = {"long_name": "thruster name"}
 RUN_ATTRS = {"long_name": "run index in the batch"}
+WHEEL_ATTRS = {"long_name": "reaction wheel name"}
 
 
-def coords(t, thrusters=None, runs: int | None = None) -> dict:
-    """The coordinates of a result: ``time`` [s], ``axis``, optionally ``thruster`` and ``run``,
-    each with its attributes."""
+def coords(t, thrusters=None, runs: int | None = None, wheels=None) -> dict:
+    """The coordinates of a result: ``time`` [s], ``axis``, optionally ``thruster``, ``run`` and
+    ``wheel``, each with its attributes."""
     out = {
         "time": xr.Variable(("time",), np.asarray(t, dtype=float), dict(TIME_ATTRS)),
         "axis": xr.Variable(("axis",), list(AXIS), dict(AXIS_ATTRS)),
@@ -40,6 +41,8 @@ def coords(t, thrusters=None, runs: int | None = None) -> dict:
         out["thruster"] = xr.Variable(("thruster",), list(thrusters), dict(THRUSTER_ATTRS))
     if runs is not None:
         out["run"] = xr.Variable(("run",), np.arange(runs), dict(RUN_ATTRS))
+    if wheels is not None:
+        out["wheel"] = xr.Variable(("wheel",), list(wheels), dict(WHEEL_ATTRS))
     return out
 
 

@@ -12,7 +12,7 @@ from ..core import sources as src
 from ..engine.flyer import FAULT_NONE
 from ..scenario.schema import Scenario
 from . import requirements as rq
-from .batch import RECORDABLE, STATUS, RunSpec, iter_runs, record_shape
+from .batch import STATUS, RunSpec, default_record, iter_runs, n_wheels, record_shape
 from .loop import initial_loop_state, run_summary  # noqa: F401  (public here as before)
 from .requirements import bang_bang_time, runaway, speed_limit  # noqa: F401
 from .results import AXIS, coords, provenance, vector
@@ -95,16 +95,17 @@ def simulate(
     runs : None for one run, or a batch: an int N, a list of override dicts or of scenarios
         (see :func:`run_specs`).
     record : time series to keep (names in :data:`middeck.sim.batch.RECORDABLE`); default all
-        for a single run, ``["position"]`` for a batch.
+        for a single run (the wheels' only with wheels), ``["position"]`` for a batch.
     record_every : keep every k-th step (default ``scenario.simulation.record_every``).
     block_size, chunk_steps : memory bounds (see :mod:`middeck.sim.batch`).
     progress : callable receiving the number of runs finished, for progress bars.
 
     Returns
     -------
-    A single run: dims ``time``, ``axis``, ``thruster``, the recorded series, the summary
-    variables of :func:`summary_variables` (``margin_force``, ``authority_force``,
-    ``requirement_met``, ``status``, ...) and the JSON summary in the ``summary_json`` attribute.
+    A single run: dims ``time``, ``axis``, ``thruster`` (and ``wheel`` with wheels), the
+    recorded series, the summary variables of :func:`summary_variables` (``margin_force``,
+    ``authority_force``, ``requirement_met``, ``status``, ...) and the JSON summary in the
+    ``summary_json`` attribute.
     A batch: the same variables with a leading ``run`` dim.
 
     Raises
@@ -117,7 +118,7 @@ def simulate(
     single = runs is None
     specs = run_specs(scenario, 1 if single else runs, step)
     if record is None:
-        record = RECORDABLE if single else ("position",)
+        record = default_record(scenario) if single else ("position",)
     _check_memory(specs, record, every)
     results = list(iter_runs(specs, record, every, block_size, chunk_steps, progress))
     if single:
@@ -139,7 +140,8 @@ def _check_memory(specs, record, every) -> None:
     s = specs[0].scenario
     n_rec = s.simulation.steps // every + 1
     m = len(s.thrusters.units)
-    need = len(specs) * n_rec * sum(8 * int(np.prod(record_shape(n, m))) for n in record)
+    w = n_wheels(s)
+    need = len(specs) * n_rec * sum(8 * int(np.prod(record_shape(n, m, w))) for n in record)
     if need > MAX_BATCH_BYTES:
         raise ValueError(
             f"runs: {len(specs)} runs recording {list(record)} every {every} steps would hold "
@@ -152,10 +154,25 @@ def _names(scenario):
     return [u.name for u in scenario.thrusters.units]
 
 
+def _wheel_names(scenario):
+    """The wheel coordinate's names (None without wheels: no ``wheel`` dimension)."""
+    return [u.name for u in scenario.wheels.units] if scenario.wheels.enabled else None
+
+
 def record_attrs(name: str, m: int = 1) -> dict:
     """The attributes (units, frame, long_name) of a recorded series, as every Dataset has them."""
-    dummy = np.zeros((1, *record_shape(name, m)))
+    dummy = np.zeros((1, *record_shape(name, m, 1)))
     return dict(_variables({name: dummy}, [f"t{i}" for i in range(m)])[name].attrs)
+
+
+WHEEL_SERIES = {
+    "wheel_speed": ("rad/s", "wheel speed relative to the free-flyer"),
+    "wheel_torque": ("N m", "wheel motor torque (after its limits), held over the period"),
+}
+WHEEL_VECTORS = {
+    "wheel_momentum": ("N m s", "reaction wheels' momentum relative to the free-flyer"),
+    "dumping_torque": ("N m", "momentum-management torque on the wheels (and by the thrusters)"),
+}
 
 
 def _variables(records: dict, names, lead=()) -> dict:
@@ -179,6 +196,12 @@ def _variables(records: dict, names, lead=()) -> dict:
             data[name] = xr.Variable(th, arr, {"units": "m", "long_name": "valve position"})
         elif name == "voltage":
             data[name] = xr.Variable(th, arr, {"units": "V", "long_name": "motor voltage"})
+        elif name in WHEEL_SERIES:
+            u, long = WHEEL_SERIES[name]
+            data[name] = xr.Variable((*lead, "time", "wheel"), arr, {"units": u, "long_name": long})
+        elif name in WHEEL_VECTORS:
+            u, long = WHEEL_VECTORS[name]
+            data[name] = vector(arr, u, "D", long, dims=(*lead, "time", "axis"))
         elif name in units:
             u, frame, long = units[name]
             data[name] = vector(arr, u, frame, long, dims=(*lead, "time", "axis"))
@@ -205,7 +228,8 @@ def run_dataset(scenario, res, every, step) -> xr.Dataset:
     t = np.arange(n_rec) * scenario.simulation.dt_s * every
     data = _variables(records, _names(scenario))
     data.update(summary_variables([scenario], [res], step, lead=()))
-    ds = xr.Dataset(data, coords=coords(t, _names(scenario))).set_coords(REQUIREMENT_COORDS)
+    crd = coords(t, _names(scenario), wheels=_wheel_names(scenario))
+    ds = xr.Dataset(data, coords=crd).set_coords(REQUIREMENT_COORDS)
     ds.attrs.update(
         provenance(
             scenario,
@@ -316,6 +340,8 @@ def summary_variables(scenarios, results, step=None, lead=("run",)) -> dict:
     data["status"] = var((), [r.status for r in results], dict(STATUS_FLAGS), dtype=np.int8)
     data["fault"] = var((), [r.fault for r in results], {"long_name": "fault message"}, dtype=str)
     data["seed"] = var((), [r.seed for r in results], {"long_name": "noise seed"}, dtype=np.int64)
+    if scenarios[0].wheels.enabled:
+        data.update(_wheel_variables(sums, var))
     checks = [
         rq.run_checks(sc, s, s if step else None) for sc, s in zip(scenarios, sums, strict=True)
     ]
@@ -360,6 +386,53 @@ def summary_variables(scenarios, results, step=None, lead=("run",)) -> dict:
     return data
 
 
+WHEEL_SUMMARY = {
+    "wheel_peak_speed_fraction": (
+        "wheel",
+        "peak_speed_fraction",
+        "1",
+        "peak wheel speed over the run / its limit (<= 1: within the limit)",
+    ),
+    "wheel_peak_speed": ("wheel", "peak_speed_rad_s", "rad/s", "peak |wheel speed| over the run"),
+    "wheel_full_dump_time": (
+        "wheel",
+        "full_dump_time_s",
+        "s",
+        "time to empty a full wheel with the pure torque left along its axis (inf: never)",
+    ),
+    "wheel_peak_momentum": (
+        "axis",
+        "peak_momentum_Nms",
+        "N m s",
+        "peak |wheels' momentum| per D axis over the run",
+    ),
+    "dumping_margin": (
+        "axis",
+        "dumping_margin",
+        "1",
+        "(pure-torque authority - peak torque held) / dumping need, per D axis (inf: no need)",
+    ),
+    "dumping_fraction": ((), "dump_fraction", "1", "share of control periods spent dumping"),
+    "dumping_events": ((), "dump_events", "1", "times momentum dumping started"),
+}
+"""The wheels' per-run summary variables: (dim, summary key, units, long name)."""
+
+
+def _wheel_variables(sums, var) -> dict:
+    """The wheels' summary variables (:data:`WHEEL_SUMMARY`) of a single run or a batch."""
+    out = {}
+    for name, (dim, key, units, long) in WHEEL_SUMMARY.items():
+        dims = () if dim == () else (dim,)
+        vals = [s["wheels"][key] for s in sums]
+        if dims:
+            vals = [[np.inf if v is None else v for v in row] for row in vals]
+        attrs = {"units": units, "long_name": long}
+        if dim == "axis":
+            attrs["frame"] = "D"
+        out[name] = var(dims, vals, attrs)
+    return out
+
+
 def batch_dataset(specs, results, every, step) -> xr.Dataset:
     """A batch's Dataset: records with a leading run dim and per-run summaries."""
     base = specs[0].scenario
@@ -371,7 +444,7 @@ def batch_dataset(specs, results, every, step) -> xr.Dataset:
     t = np.arange(n_rec) * base.simulation.dt_s * every
     data = _variables(recs, names, lead=("run",))
     data.update(summary_variables([sp.scenario for sp in specs], results, step, lead=("run",)))
-    ds = xr.Dataset(data, coords=coords(t, names, runs=len(results)))
+    ds = xr.Dataset(data, coords=coords(t, names, runs=len(results), wheels=_wheel_names(base)))
     ds = ds.set_coords(REQUIREMENT_COORDS)
     ds.attrs.update(
         provenance(

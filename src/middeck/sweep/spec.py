@@ -113,12 +113,13 @@ class SweepSpec(_Strict):
 
     @model_validator(mode="after")
     def _recordable(self):
-        from ..sim.batch import RECORDABLE
+        from ..sim.batch import RECORDABLE, WHEEL_RECORDS
 
+        allowed = [n for n in RECORDABLE if n not in WHEEL_RECORDS]
         for i, name in enumerate(self.record):
-            if name not in RECORDABLE:
+            if name not in allowed:
                 raise ValueError(
-                    f"@record[{i}]@ cannot record {name!r}; allowed: {list(RECORDABLE)}"
+                    f"@record[{i}]@ cannot record {name!r} in a sweep; allowed: {allowed}"
                 )
         return self
 
