@@ -230,6 +230,7 @@ def build_report(
 
     out = Path(out)
     names = STEPS + (["comparison"] if compare is not None else []) + (["sweep"] if sweep else [])
+    names += ["wheels"] if scenario.wheels.enabled else []
     progress = _Steps(names, quiet)
     figs = {}
     cases = _Cases()
@@ -396,6 +397,10 @@ def build_report(
         )
         figs["hold"] = _png(hold_figure(hold_ds, "Six-channel hold under the full environment"))
         progress("figures")
+        wheels = None
+        if scenario.wheels.enabled:
+            wheels = _wheels_part(scenario, hold_ds, hold, figs, rf)
+            progress("wheels")
 
         comparison = None
         if compare is not None:
@@ -413,7 +418,7 @@ def build_report(
     )
     jenv.filters["fmt"] = _fmt
     jenv.filters["margin"] = _margin
-    sections = _section_numbers(comparison is not None, sweep_part is not None)
+    sections = _section_numbers(comparison is not None, sweep_part is not None, wheels is not None)
     page = jenv.get_template("template.html").render(
         sec=sections,
         cabin=cabin,
@@ -438,6 +443,7 @@ def build_report(
         comparison=comparison,
         sweep=sweep_part,
         air=air,
+        wheels=wheels,
         version=__version__,
         seed=scenario.simulation.seed,
         created=_dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC"),
@@ -486,9 +492,10 @@ def _margin(x) -> str:
     return "-" if x is None else format_value(x)
 
 
-def _section_numbers(comparison: bool, sweep: bool) -> dict[str, int]:
+def _section_numbers(comparison: bool, sweep: bool, wheels: bool = False) -> dict[str, int]:
     """Every section's number, in page order (the verdict is 1)."""
-    order = ["verdict", "cabin", "environment", "sensitivity", "actuators", "control"]
+    order = ["verdict", "cabin", "environment", "sensitivity", "actuators"]
+    order += (["wheels"] if wheels else []) + ["control"]
     order += (["comparison"] if comparison else []) + (["sweep"] if sweep else [])
     order.append("provenance")
     return {name: i + 1 for i, name in enumerate(order)}
@@ -718,6 +725,52 @@ def _air_field_part(scenario, env, peaks, hold_ds, step_ds, auth, figs, rf) -> d
         "share_of_hold_rms": rms("force_air_field") / max(rms("force_total"), 1e-300),
         "share_of_authority": peak / float(np.min(auth[:3])),
         "outside_s": summary_of(hold_ds)["air_field_outside_s"],
+    }
+
+
+def _wheels_part(scenario, hold_ds, hold, figs, rf) -> dict:
+    """The reaction wheels' section: the wheel set, the hold's wheel speeds, momentum and
+    dumping (against the same hold without momentum management) and the wheel numbers."""
+    from ..sim.run import simulate
+
+    w = hold["wheels"]
+    no_dump = None
+    if scenario.wheels.management.form != "off":
+        off = scenario.with_overrides({"wheels.management.form": "off"})
+        no_dump = simulate(off, on_fault="truncate")
+    figs["wheels"] = _png(rf.wheel_hold(hold_ds, w["capacity_Nms"], no_dump))
+    rows = []
+    for i, u in enumerate(scenario.wheels.units):
+        rows.append(
+            {
+                "name": u.name,
+                "axis": ", ".join(f"{c:.3g}" for c in u.axis_D),
+                "capacity_mNms": 1e3 * u.spin_inertia_kg_m2 * u.speed_limit_rad_s,
+                "torque_mNm": 1e3 * u.torque_limit_Nm,
+                "peak_fraction": 100 * w["peak_speed_fraction"][i],
+                "no_dump_fraction": None
+                if no_dump is None
+                else 100 * float(no_dump.wheel_peak_speed_fraction.values[i]),
+                "authority_mNm": 1e3 * w["authority_along_Nm"][i],
+                "dump_time_s": w["full_dump_time_s"][i],
+                "dump_time_law_s": w["full_dump_time_law_s"][i],
+            }
+        )
+    m = scenario.wheels.management
+    return {
+        "mode": scenario.wheels.mode,
+        "management": m.form,
+        "gain": m.gain_per_s,
+        "threshold_mNms": 1e3 * m.threshold_Nms,
+        "release_mNms": 1e3 * m.release_Nms,
+        "rows": rows,
+        "events": w["dump_events"],
+        "fraction": 100 * w["dump_fraction"],
+        "margin": w["dumping_margin"],
+        "hold_torque_mNm": [1e3 * v for v in w["peak_hold_torque_Nm"]],
+        "authority_mNm": [1e3 * v for v in w["authority_Nm"]],
+        "need_mNm": [1e3 * v for v in w["need_Nm"]],
+        "peak_dump_mNm": [1e3 * v for v in w["peak_dump_torque_Nm"]],
     }
 
 

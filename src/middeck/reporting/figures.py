@@ -330,3 +330,65 @@ __all__ = [
     "peak_bars",
     "saturation_demo",
 ]
+
+
+def wheel_hold(ds, capacity_Nms, no_dump=None):
+    """The reaction wheels over a hold: speed against its limit, momentum against the capacity
+    (and, dashed, the same hold without momentum management), and the dumping torque with the
+    dumping periods shaded.
+
+    ds : a run Dataset with ``wheel_speed``, ``wheel_momentum``, ``dumping_torque`` and the
+    ``wheel`` coordinate; capacity_Nms : (3,) [N m s] per D axis; no_dump : the same run with
+    ``wheels.management.form = "off"``, or None.
+    """
+    import json
+
+    from ..plots.style import escape_text
+
+    t = ds.time.values
+    summary = json.loads(ds.attrs["summary_json"])["wheels"]
+    limit = np.asarray(summary["speed_limit_rad_s"])
+    fig, axes = plt.subplots(3, 1, figsize=(10, 7.5), sharex=True, constrained_layout=True)
+    ax = axes[0]
+    along = [int(np.argmax(np.abs(a))) for a in summary["axes_D"]]
+    same = len(set(along)) == len(along)  # one wheel per D axis: colour it as the axis
+    for i, name in enumerate(ds.wheel.values):
+        color = AXIS_COLORS["xyz"[along[i]]] if same else None
+        ax.plot(t, 100 * ds.wheel_speed.values[:, i] / limit[i], lw=1.1, color=color,
+                label=escape_text(name))  # fmt: skip
+        if no_dump is not None:
+            ax.plot(t, 100 * no_dump.wheel_speed.values[:, i] / limit[i], lw=0.9, ls="--",
+                    color=ax.lines[-1].get_color())  # fmt: skip
+    for s in (-100, 100):
+        ax.axhline(s, color="#c44e52", ls=":", lw=1.2)
+    ax.set_ylabel("speed / limit [%]")
+    ax.set_title(
+        "Reaction wheels over the hold" + (" (dashed: without dumping)" if no_dump else ""),
+        fontsize=10,
+    )
+    ax.legend(fontsize=8, ncol=3)
+    ax = axes[1]
+    for j, a in enumerate("xyz"):
+        ax.plot(t, 1e3 * ds.wheel_momentum.values[:, j], color=AXIS_COLORS[a], lw=1.1, label=a)
+        if no_dump is not None:
+            ax.plot(t, 1e3 * no_dump.wheel_momentum.values[:, j], color=AXIS_COLORS[a], lw=0.9,
+                    ls="--")  # fmt: skip
+    top = 1e3 * float(np.max(capacity_Nms))
+    for s in (-top, top):
+        ax.axhline(s, color="#c44e52", ls=":", lw=1.2)
+    ax.set_ylabel("wheel momentum h [mN m s], D")
+    ax.legend(fontsize=8, ncol=3, title=f"capacity {top:.3g} mN m s (dotted)", title_fontsize=8)
+    ax = axes[2]
+    dump = ds.dumping_torque.values
+    for j, a in enumerate("xyz"):
+        ax.plot(t, 1e3 * dump[:, j], color=AXIS_COLORS[a], lw=1.1, label=a)
+    on = np.any(dump != 0.0, axis=-1)
+    if on.any():
+        ax.fill_between(t, 0, 1, where=on, transform=ax.get_xaxis_transform(), color="0.85",
+                        step="post", label="dumping")  # fmt: skip
+    ax.set_ylabel("dumping torque [mN m], D")
+    ax.set_xlabel("time [s]")
+    ax.legend(fontsize=8, ncol=4)
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+    return fig

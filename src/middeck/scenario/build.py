@@ -514,6 +514,24 @@ def loop_wheel_params(s: Scenario):
     return p
 
 
+def held_wheels(s: Scenario):
+    """The wheels of a survey's drift (:func:`~middeck.engine.flyer.drift_kernel`): held at their
+    initial speeds by their motors, so that the free-flyer feels only their gyroscopic torque
+    ``-omega_DI x h``; None without wheels or when every initial speed is zero (h = 0: nothing to
+    feel). A survey has no controller: no profile, no dumping."""
+    from ..engine.flyer import WheelStage
+
+    w = s.wheels
+    if not w.enabled or not any(u.initial_speed_rad_s for u in w.units):
+        return None
+    p = wheel_params(s)
+    n = p.spin_inertia.size
+    return WheelStage(
+        p.axes, p.spin_inertia, p.viscous, p.coulomb, p.smoothing, p.inv_inertia_s, np.zeros(n),
+        p.initial_speed.copy(), np.zeros((4, n)), True,
+    )  # fmt: skip
+
+
 _ALONG_CACHE: dict[str, np.ndarray] = {}
 
 

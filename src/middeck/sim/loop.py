@@ -147,6 +147,7 @@ def wheel_summary(scenario: Scenario, st, ctl) -> dict:
     periods = float(wm["periods"])
     return {
         "names": [u.name for u in scenario.wheels.units],
+        "axes_D": p.axes.tolist(),
         "mode": scenario.wheels.mode,
         "management": scenario.wheels.management.form,
         "speed_limit_rad_s": p.speed_limit.tolist(),

@@ -71,6 +71,8 @@ class Check:
         return format_value(self.value, self.unit, self.digits)
 
     def limit_text(self) -> str:
+        if math.isinf(self.limit):
+            return "none"
         return f"{self.sense} {format_value(self.limit, self.unit)}"
 
     def to_dict(self) -> dict:
@@ -78,7 +80,7 @@ class Check:
             "key": self.key,
             "name": self.name,
             "value": None if self.value is None or math.isinf(self.value) else self.value,
-            "limit": self.limit,
+            "limit": None if math.isinf(self.limit) else self.limit,
             "sense": self.sense,
             "unit": self.unit,
             "ok": self.ok,

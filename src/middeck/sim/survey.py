@@ -88,6 +88,10 @@ def survey(
     (``air_field_outside_s``: the steps that end outside, times dt) and when it first was
     (``air_field_first_outside_s``, -1 if never).
 
+    Reaction wheels, when enabled, are held at their initial speeds (a survey has no controller
+    to drive them): the free-flyer feels their gyroscopic torque, which is not a disturbance
+    source and is in no ``torque_*`` variable (:func:`middeck.scenario.build.held_wheels`).
+
     Raises
     ------
     SimulationFault if the drift goes non-finite, leaves the cabin box, or leaves the air field
@@ -108,7 +112,11 @@ def survey(
     rec = allocate_records(steps + 1)
     fault = np.array([FAULT_NONE, 0, -1], dtype=np.int64)
     hold = scenario.survey.trajectory == "home"
-    drift_kernel(state, 0, steps, dt, hs, params, 1, rec, fault, False, hold)
+    wheels = build.held_wheels(scenario)
+    if wheels is None:
+        drift_kernel(state, 0, steps, dt, hs, params, 1, rec, fault, False, hold)
+    else:
+        drift_kernel(state, 0, steps, dt, hs, params, 1, rec, fault, False, hold, wheels)
     if fault[0] != FAULT_NONE:
         msg = fault_message(int(fault[0]), int(fault[1]), dt, state)
         raise SimulationFault(msg, fault[1] * dt, state.copy(), int(fault[0]))

@@ -60,6 +60,13 @@ def _requirements(scenario: Scenario, step: dict | None) -> list[Requirement]:
     out.append(Requirement("peak_speed", "peak speed under control", "<=", "m/s"))
     out.append(Requirement("hold_rms", "hold error (RMS over the run)", "<=", "m"))
     out.append(Requirement("station_kept", "runs that left the cabin box (holds and steps)", "<="))
+    if scenario.wheels.enabled:  # issue 17: the reaction wheels' requirements
+        out.append(Requirement("wheel_speed", "wheel speed within its limit (peak / limit)", "<="))
+        for a in "xyz":
+            name = f"torque left for dumping, about {a}"
+            out.append(Requirement(f"dumping_margin_{a}", name, ">="))
+        gating = scenario.wheels.requirements.max_dump_time_s is not None
+        out.append(Requirement("wheel_dump_time", "time to dump a full wheel", "<=", "s", gating))
     if step:
         axis, dist = next(iter(step.items()))
         out.append(
@@ -87,6 +94,13 @@ def _limit(req: Requirement, scenario: Scenario, step: dict | None) -> float:
         return r.hold_rms_error_m
     if req.key == "station_kept":
         return 0.0
+    w = scenario.wheels.requirements
+    if req.key == "wheel_speed":
+        return 1.0
+    if req.key.startswith("dumping_margin_"):
+        return w.min_dumping_margin
+    if req.key == "wheel_dump_time":
+        return math.inf if w.max_dump_time_s is None else w.max_dump_time_s
     axis, dist = next(iter(step.items()))
     _, t_lim, over_lim = rq.step_limits(scenario, axis, dist)
     return t_lim if req.key == "step_settling" else over_lim
@@ -137,6 +151,7 @@ class RequirementResult:
             self.unit,
             gating=self.gating,
             priority=1 if self.key == "station_kept" else 0,
+            digits=4 if self.key == "wheel_speed" else 3,
         )
 
     @property
@@ -152,7 +167,7 @@ class RequirementResult:
             "key": self.key,
             "name": self.name,
             "value": num(self.value),
-            "limit": self.limit,
+            "limit": num(self.limit),
             "sense": self.sense,
             "unit": self.unit,
             "ok": c.ok,

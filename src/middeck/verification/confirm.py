@@ -135,7 +135,9 @@ def measured(point: Point) -> dict:
     ``seed_<key>`` and ``kind_<key>``, the seed and the run kind (hold or step) that gave it;
     plus ``fault`` (the first non-finite fault) and ``left`` (the first run that left the box).
     Margins and errors of a run that stopped are those up to its stop; a step that did not
-    settle has an infinite settling time.
+    settle has an infinite settling time. With wheels enabled also ``wheel_speed`` (the largest
+    peak speed / limit, holds and steps), ``dumping_margin_x`` .. ``_z`` and ``wheel_dump_time``
+    (None: a full wheel is never emptied).
     """
     out: dict = {"fault": "", "left": ""}
     holds = [r for r in point.runs if r[0] == "hold"]
@@ -183,7 +185,26 @@ def measured(point: Point) -> dict:
         left = next((x for x in point.runs if x[3] != 0), None)
         if left is not None:
             out["seed_station_kept"], out["kind_station_kept"] = left[1], left[0]
+        if point.scenario.wheels.enabled:
+            _wheel_values(put, out, holds, steps)
     if steps:
         put("step_settling", steps, lambda r: r[2]["settling_time_s"], True)
         put("step_overshoot", steps, lambda r: r[2]["overshoot_m"] or 0.0, True)
     return out
+
+
+def _wheel_values(put, out: dict, holds: list, steps: list) -> None:
+    """The wheels' confirmed values (see :func:`measured`), worst over the runs."""
+
+    def inf(v):
+        return math.inf if v is None else v
+
+    def wheels(r):
+        return r[2]["wheels"]
+
+    put("wheel_speed", holds + steps, lambda r: max(wheels(r)["peak_speed_fraction"]), True)
+    for j, a in enumerate("xyz"):
+        put(f"dumping_margin_{a}", holds, lambda r, j=j: inf(wheels(r)["dumping_margin"][j]), False)
+    put("wheel_dump_time", holds, lambda r: max(map(inf, wheels(r)["full_dump_time_s"])), True)
+    if out["wheel_dump_time"] is not None and math.isinf(out["wheel_dump_time"]):
+        out["wheel_dump_time"] = None  # never emptied: "not reached", which fails
