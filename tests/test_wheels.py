@@ -697,7 +697,7 @@ def test_wheel_table_from_csv(tmp_path):
 @pytest.mark.parametrize(
     "override, key",
     [
-        ({"wheels.enabled": True}, "wheels.enabled"),
+        ({"wheels.units": []}, "wheels.units"),
         ({"wheels.experiment.terms[0].wheel": "RWq"}, "wheels.experiment.terms[0].wheel"),
         ({"wheels.management.release_Nms": 0.01}, "wheels.management.release_Nms"),
         ({"wheels.units[1].spin_inertia_kg_m2": 0.01}, "wheels.units[1].spin_inertia_kg_m2"),
