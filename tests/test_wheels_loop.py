@@ -274,6 +274,37 @@ def test_time_to_dump_a_full_wheel_from_the_pure_torque_authority(fraction):
         assert abs(w["full_dump_time_s"][2] - t_dump) <= 1.0 / s.control.rate_hz
 
 
+def test_attitude_control_mode_gives_the_attitude_torque_to_the_wheels():
+    # Mode (b): the attitude channels command the wheels, u = -A^+ tau_att (A = A^+ = 1 for the
+    # example's three orthogonal wheels), exactly while within the 1 mN m torque limit; the
+    # thrusters hold position (the 5 mm requirement) and the wheels hold attitude.
+    s = load_scenario(
+        EXAMPLE,
+        {
+            "wheels.mode": "attitude_control",
+            "simulation.duration_s": 60.0,
+            "wheels.experiment.terms": [],
+            "wheels.management.form": "off",
+        },
+    )
+    ds = simulate(s, record=["wheel_torque", "torque_command", "attitude"])
+    tau_att = ds.torque_command.values
+    assert 1e-5 < np.abs(tau_att).max() < s.wheels.units[0].torque_limit_Nm
+    assert_allclose(ds.wheel_torque.values, -tau_att, rtol=0, atol=1e-18)
+    assert summary_of(ds)["rms_position_error_m"] <= 5e-3
+    assert np.abs(ds.attitude.values).max() < 0.02  # [rad]
+
+
+def test_chunked_run_is_the_unchunked_run():
+    # the wheel speeds and the management state carry across time chunks (137 steps here)
+    s = load_scenario(EXAMPLE, {"simulation.duration_s": 60.0})
+    a = simulate(s, record=["wheel_speed", "dumping_torque", "position"])
+    b = simulate(s, record=["wheel_speed", "dumping_torque", "position"], chunk_steps=137)
+    for name in ("wheel_speed", "dumping_torque", "position"):
+        assert np.array_equal(a[name].values, b[name].values)
+    assert summary_of(a)["wheels"] == summary_of(b)["wheels"]
+
+
 # --------------------------------------------------------------------------- command line
 def _run(capsys, *argv):
     code = cli.main([str(a) for a in argv])
