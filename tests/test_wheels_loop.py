@@ -305,6 +305,21 @@ def test_chunked_run_is_the_unchunked_run():
     assert summary_of(a)["wheels"] == summary_of(b)["wheels"]
 
 
+def test_batch_run_zero_is_the_run_alone_and_checks_the_wheels():
+    from middeck.sim.requirements import batch_checks
+
+    s = load_scenario(EXAMPLE, {"simulation.duration_s": 60.0})
+    batch = simulate(s, runs=2, record=["wheel_speed"])
+    one = simulate(s, record=["wheel_speed"])
+    assert batch.wheel_speed.dims == ("run", "time", "wheel")
+    assert np.array_equal(batch.wheel_speed.isel(run=0).values, one.wheel_speed.values)
+    for name in ("wheel_peak_speed_fraction", "dumping_margin"):
+        assert np.array_equal(batch[name].isel(run=0).values, one[name].values)
+    met = batch_checks(batch, s)
+    assert met["wheel speed within its limit"].all()
+    assert met["dumping margin >= 1 on every axis"].all()
+
+
 # --------------------------------------------------------------------------- command line
 def _run(capsys, *argv):
     code = cli.main([str(a) for a in argv])
