@@ -89,6 +89,7 @@ import numpy as np
 from scipy.interpolate import PchipInterpolator, PPoly
 from scipy.optimize import brentq
 
+from .allocation import authority_along
 from .constants import INCH
 
 RPM = 2.0 * math.pi / 60.0
@@ -774,6 +775,322 @@ def cd_factors_from_readings(readings_g) -> np.ndarray:
     return np.sqrt(r / r.mean())
 
 
+# --------------------------------------------------------------------------- coupled limits
+# What a set of valves can give when every nozzle shares the fans: the allocation's box, the
+# runaway over the valve corners and the cooling-flow floor (docs/air_system.md, "Integration").
+def thruster_effective_area(x, p: AirSystemParams):
+    """Effective open area ``Cd_A A_A + Cd_B A_B`` (..., M) [m^2] of each thruster at x (..., M)."""
+    cda = nozzle_areas(x, p) * p.nozzle_cd
+    return cda[..., 0::2] + cda[..., 1::2]
+
+
+def extreme_area_positions(p: AirSystemParams, samples: int = 2001):
+    """(x_least (M,), x_most (M,)) [m]: each thruster's valve position of least and of most
+    effective open area (a grid over the travel with its ends, refined by a bounded scalar
+    search where the extreme is inside). The plenum's pressure falls with the total area, so the
+    most open set is where every pressure is lowest and the least open where the fans deliver
+    least."""
+    from scipy.optimize import minimize_scalar
+
+    m = p.single.size
+    grid = np.linspace(0.0, p.travel, samples)
+    sig = thruster_effective_area(np.repeat(grid[:, None], m, axis=1), p)  # (samples, M)
+    out = []
+    for sign in (1.0, -1.0):  # least, then most
+        pos = np.empty(m)
+        for j in range(m):
+            k = int(np.argmin(sign * sig[:, j]))
+            pos[j] = grid[k]
+            if 0 < k < samples - 1:
+
+                def fun(x, j=j, sign=sign):
+                    xs = np.full(m, 0.5 * p.travel)
+                    xs[j] = x
+                    return sign * float(thruster_effective_area(xs, p)[j])
+
+                res = minimize_scalar(
+                    fun, bounds=(grid[k - 1], grid[k + 1]), method="bounded",
+                    options={"xatol": 1e-12 * p.travel},
+                )  # fmt: skip
+                if res.fun < sign * sig[k, j]:
+                    pos[j] = float(res.x)
+        out.append(pos)
+    return out[0], out[1]
+
+
+def _with_fixed(x, fixed):
+    """Valve positions x with the stuck valves (``fixed`` not NaN) in their places."""
+    if fixed is None:
+        return np.asarray(x, dtype=float)
+    fixed = np.asarray(fixed, dtype=float)
+    return np.where(np.isnan(fixed), x, fixed)
+
+
+def full_open_forces(cluster_pressure, p: AirSystemParams):
+    """(c_A, c_B) (M,) [N]: nozzle A's and B's force fully open at the given cluster pressures,
+    ``f 2 Cd^2 A p_c / Cd_c`` (c_B = 0 for a single nozzle)."""
+    pz = np.asarray(cluster_pressure, dtype=float)[..., p.nozzle_cluster]
+    c = nozzle_thrust(p.nozzle_cd, p.nozzle_area, pz, p.jet_contraction, p.thrust_factor)
+    return c[..., 0::2], c[..., 1::2]
+
+
+def guaranteed_bounds(p: AirSystemParams, rho, fixed=None):
+    r"""The box of net forces every thruster can give whatever the other valves do.
+
+    The floor state opens every working valve where its thruster's area is largest (stuck valves
+    stay where they are); there every cluster pressure is at its lowest over the valve box,
+    ``p_c^min``. A thruster then spans ``[net(travel), net(0)]`` at those pressures:
+
+    .. math:: hi_i = c_A(p^{min}) - c_B(p^{min})\,a(travel),\qquad
+              lo_i = c_A(p^{min})\,a(travel) - c_B(p^{min})
+
+    (0 for a single nozzle's lower end). Any force vector f inside the box can be met by all
+    valves at once: at any valve positions every pressure is at least ``p^min``, so each
+    thruster's frozen-pressure inverse stays within its travel, and that continuous map of the
+    valve box into itself has a fixed point (Brouwer), where the forces are f. The box is the
+    largest such box: its corner is met at the floor state itself.
+
+    Returns
+    -------
+    lo, hi : (M,) [N] (0 for stuck thrusters); the floor state's :class:`OperatingPoint`;
+    its valve positions (M,) [m].
+    """
+    _, most = extreme_area_positions(p)
+    x = _with_fixed(most, fixed)
+    op = operating_point(nozzle_areas(x, p), rho, p)
+    ca, cb = full_open_forces(op.cluster_pressure, p)
+    a1 = float(open_fraction(p.travel, p))
+    hi = np.maximum(ca - cb * a1, 0.0)
+    lo = np.where(p.single, 0.0, np.minimum(ca * a1 - cb, 0.0))
+    if fixed is not None:
+        stuck = ~np.isnan(np.asarray(fixed, dtype=float))
+        hi = np.where(stuck, 0.0, hi)
+        lo = np.where(stuck, 0.0, lo)
+    return lo, hi, op, x
+
+
+def stuck_forces(p: AirSystemParams, rho, fixed, x=None):
+    """Net forces (M,) [N] of the stuck thrusters (0 for the working ones) with the working valves
+    at x (default: the floor state of :func:`guaranteed_bounds`)."""
+    fixed = np.asarray(fixed, dtype=float)
+    stuck = ~np.isnan(fixed)
+    if not stuck.any():
+        return np.zeros(fixed.size)
+    if x is None:
+        _, most = extreme_area_positions(p)
+        x = most
+    f = thruster_forces(_with_fixed(x, fixed), rho, p)
+    return np.where(stuck, f, 0.0)
+
+
+MAX_CORNER_THRUSTERS = 16
+"""Most working thrusters whose valve corners :func:`valve_corners` enumerates (2^16 sets)."""
+
+
+def valve_corners(p: AirSystemParams, fixed=None) -> np.ndarray:
+    """(2^W, M) valve positions [m]: every working valve at 0 or at the travel (W working)."""
+    m = p.single.size
+    fixed = np.full(m, np.nan) if fixed is None else np.asarray(fixed, dtype=float)
+    free = np.flatnonzero(np.isnan(fixed))
+    if free.size > MAX_CORNER_THRUSTERS:
+        raise ValueError(
+            f"{free.size} working thrusters: the corner enumeration is limited to "
+            f"{MAX_CORNER_THRUSTERS}"
+        )
+    bits = (np.arange(2**free.size)[:, None] >> np.arange(free.size)) & 1
+    xs = np.tile(np.where(np.isnan(fixed), 0.0, fixed), (bits.shape[0], 1))
+    xs[:, free] = bits * p.travel
+    return np.ascontiguousarray(xs)
+
+
+def corner_forces(p: AirSystemParams, rho, xs):
+    """Net forces (K, M) [N] and fan flows (K, Nm) [m^3/s] at valve sets xs (K, M), compiled."""
+    xs = np.ascontiguousarray(xs, dtype=float)
+    out = np.empty(xs.shape)
+    flows = np.empty((xs.shape[0], p.n_parallel.size))
+    thruster_forces_batch(xs, float(rho), p, out, flows)
+    return out, flows
+
+
+def runaway_corner(p: AirSystemParams, rho, directions_D, fixed=None):
+    """(largest |net force| [N], its valve positions (M,)) over the valve corners.
+
+    Every working valve stuck fully one way (and the stuck ones where they are), each corner's
+    forces from its own operating point: the nozzles of a corner share the fans, so a thruster
+    gives less with the others open than alone, and the zonotope of independent bounds no longer
+    applies. Exact over the corners by enumeration (2^W sets).
+    """
+    t = np.asarray(directions_D, dtype=float)
+    t = t / np.linalg.norm(t, axis=-1, keepdims=True)
+    xs = valve_corners(p, fixed)
+    f, _ = corner_forces(p, rho, xs)
+    norms = np.linalg.norm(f @ t, axis=-1)
+    k = int(np.argmax(norms))
+    return float(norms[k]), xs[k]
+
+
+def coupled_authority(p: AirSystemParams, rho, b, directions, fixed=None):
+    r"""Largest wrench ``s`` along each direction ``d`` that the coupled air system can hold.
+
+    .. math:: \max_{x \in [0, travel]^W,\ s \ge 0} s \quad\text{subject to}\quad
+              B\, F(x) = s\, d
+
+    with ``F`` every thruster's net force from the operating point at all valve positions x
+    (stuck valves fixed; their force acts through B too). A smooth nonlinear programme
+    (scipy SLSQP, the Jacobian by forward differences of the compiled model), started from the
+    neutral valves and from the linear programme at the neutral pressures carried back to valve
+    positions; each solution is pulled back onto ``B F(x) = s d`` by Gauss-Newton steps and kept
+    only if its residual is below 1e-9 of the forces' scale. The result is therefore attained by
+    actual valve positions: a lower bound on the true maximum (a local optimum in general), and
+    never below the linear programme over the box of :func:`guaranteed_bounds` (also attained),
+    which it takes when that is larger.
+
+    Parameters
+    ----------
+    b : (6, M) the wrench map about the CM (failed thrusters' columns kept).
+    directions : (K, 6) wrench directions (force in D [N], torque [N m]).
+    fixed : (M,) stuck valve positions [m] (NaN: working).
+
+    Returns
+    -------
+    s : (K,) [N or N m per unit of d]; x : (K, M) the valve positions that give it.
+    """
+    from scipy.optimize import minimize
+
+    b = np.asarray(b, dtype=float)
+    dirs = np.atleast_2d(np.asarray(directions, dtype=float))
+    m = b.shape[1]
+    fixed = np.full(m, np.nan) if fixed is None else np.asarray(fixed, dtype=float)
+    free = np.flatnonzero(np.isnan(fixed))
+    nw = free.size
+    travel = p.travel
+    h = 1e-7 * travel
+
+    def full(xw):
+        x = np.where(np.isnan(fixed), 0.0, fixed)
+        x[free] = xw
+        return x
+
+    def forces_and_jacobian(xw):
+        base = full(np.clip(xw, 0.0, travel))
+        xs = np.tile(base, (nw + 1, 1))
+        for k, j in enumerate(free):  # step inward from the stops
+            step = h if base[j] + h <= travel else -h
+            xs[k + 1, j] += step
+        f, _ = corner_forces(p, rho, xs)
+        jac = np.empty((m, nw))
+        for k, j in enumerate(free):
+            jac[:, k] = (f[k + 1] - f[0]) / (xs[k + 1, j] - base[j])
+        return f[0], jac
+
+    lo_g, hi_g, floor, _ = guaranteed_bounds(p, rho, fixed)
+    stuck = stuck_forces(p, rho, fixed)
+    offset = b @ stuck
+    single = np.asarray(p.single, dtype=bool)
+    neutral = np.where(np.isnan(fixed), np.where(single, travel, 0.5 * travel), fixed)
+    op_n = operating_point(nozzle_areas(neutral, p), rho, p)
+    ca, cb = full_open_forces(op_n.cluster_pressure, p)
+    a0, a1 = float(open_fraction(0.0, p)), float(open_fraction(travel, p))
+    lo_n = np.where(single, 0.0, np.minimum(ca * a1 - cb * a0, 0.0))
+    hi_n = np.maximum(ca * a0 - cb * a1, 0.0)
+    working = np.isnan(fixed)
+    lo_n, hi_n = np.where(working, lo_n, 0.0), np.where(working, hi_n, 0.0)
+    scale = float(np.max(np.abs(b) @ np.maximum(hi_n, -lo_n))) + 1e-300
+    tol = 1e-9 * scale
+
+    out_s = np.zeros(dirs.shape[0])
+    out_x = np.tile(neutral, (dirs.shape[0], 1))
+    for k, d in enumerate(dirs):
+        s_g, f_g = authority_along(b, hi_g, lo_g, d, offset)
+        best_s, best_x = s_g, None
+        if f_g is not None:  # the guaranteed box's optimum, met by all valves at once
+            best_x = _coupled_inverse(p, rho, f_g, fixed, neutral)
+        starts = [neutral[free]]
+        s_lp, f_lp = authority_along(b, hi_n, lo_n, d, offset)
+        if f_lp is not None:
+            xw = np.empty(nw)
+            for q, j in enumerate(free):
+                xw[q] = _frozen_inverse(f_lp[j], ca[j], cb[j], p, neutral[j])
+            starts.append(xw)
+        if best_x is not None:
+            starts.append(best_x[free])
+        for x0 in starts:
+            z0 = np.concatenate([x0, [0.0]])
+            res = minimize(
+                lambda z: -z[-1],
+                z0,
+                jac=lambda z: np.concatenate([np.zeros(nw), [-1.0]]),
+                method="SLSQP",
+                bounds=[(0.0, travel)] * nw + [(0.0, None)],
+                constraints=[
+                    {
+                        "type": "eq",
+                        "fun": lambda z, d=d: b @ forces_and_jacobian(z[:-1])[0] - z[-1] * d,
+                        "jac": lambda z, d=d: np.hstack(
+                            [b @ forces_and_jacobian(z[:-1])[1], -d[:, None]]
+                        ),
+                    }
+                ],
+                options={"maxiter": 300, "ftol": 1e-14},
+            )
+            s_try = float(res.x[-1])
+            if not s_try > best_s:
+                continue
+            x_try = _restore(
+                b, d, s_try, np.clip(res.x[:-1], 0.0, travel), forces_and_jacobian, tol, travel
+            )
+            if x_try is not None:
+                best_s, best_x = s_try, full(x_try)
+        out_s[k] = best_s
+        if best_x is not None:
+            out_x[k] = best_x
+    return out_s, out_x
+
+
+def _restore(b, d, s, xw, forces_and_jacobian, tol, travel, iterations=30):
+    """Gauss-Newton steps of least norm onto ``B F(x) = s d`` within the box; None if the
+    residual does not fall below tol."""
+    for _ in range(iterations):
+        f, jac = forces_and_jacobian(xw)
+        r = b @ f - s * d
+        if np.max(np.abs(r)) <= tol:
+            return xw
+        xw = np.clip(xw - np.linalg.pinv(b @ jac) @ r, 0.0, travel)
+    f, _ = forces_and_jacobian(xw)
+    return xw if np.max(np.abs(b @ f - s * d)) <= tol else None
+
+
+def _frozen_inverse(f, ca, cb, p: AirSystemParams, x_start=None):
+    """Valve position for net force f at frozen nozzle forces ca, cb (compiled
+    :func:`valve_for_force`), clipped to the travel."""
+    x0 = 0.5 * p.travel if x_start is None else float(x_start)
+    return valve_for_force(
+        float(f), float(ca), float(cb), x0, p.valve_law, p.valve_params, p.travel,
+        p.valve_breaks, p.valve_coef,
+    )  # fmt: skip
+
+
+def _coupled_inverse(p: AirSystemParams, rho, f, fixed, x0, iterations=400):
+    """Valve positions (M,) at which the working thrusters give the forces f (stuck valves
+    fixed), by the compiled :func:`coupled_inverse_kernel`; None unless it converges."""
+    fixed = np.asarray(fixed, dtype=float)
+    x = np.ascontiguousarray(np.where(np.isnan(fixed), x0, fixed), dtype=float)
+    ok = coupled_inverse_kernel(
+        np.ascontiguousarray(f, dtype=float), np.isnan(fixed), float(rho), p, x, iterations
+    )
+    return x if ok else None
+
+
+def cooling_floor(p: AirSystemParams, rho, fixed=None) -> OperatingPoint:
+    """The operating point with every working valve at its least open position: the smallest
+    fan flow (cooling flow through the electronics) over the valve box, module by module.
+
+    On the falling part of the fan curve the flow rises with the system's conductance, which
+    rises with every nozzle's open area, so the least open valves give the least flow."""
+    least, _ = extreme_area_positions(p)
+    return operating_point(nozzle_areas(_with_fixed(least, fixed), p), rho, p)
+
+
 # --------------------------------------------------------------------------- compiled kernels
 # The inner functions take plain arrays and scalars: a numba call that passes the whole bundle
 # copies it and counts references to each of its arrays, about 1 us a call.
@@ -782,7 +1099,7 @@ FAN_Q_END, FAN_P_END, FAN_SLOPE_END, FAN_Q_PEAK, FAN_Q_FREE, FAN_W_REF, FAN_RHO_
 )
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def ppoly_value(breaks, coef, x):
     """scipy-layout piecewise polynomial of any degree at scalar x (clamped to its breakpoints)."""
     n = breaks.size - 1
@@ -808,7 +1125,7 @@ def ppoly_value(breaks, coef, x):
     return v
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def ppoly_value_slope(breaks, coef, x):
     """(value, derivative) of :func:`ppoly_value` at scalar x within the breakpoints."""
     n = breaks.size - 1
@@ -831,7 +1148,7 @@ def ppoly_value_slope(breaks, coef, x):
     return v, d
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _fan_dp(q, n, dr, npar, nser, fan, breaks, coef):
     """(dp, d dp/dQ) of a fan set at flow q, speed ratio n and density ratio dr."""
     s = fan[FAN_SIZE]
@@ -845,7 +1162,7 @@ def _fan_dp(q, n, dr, npar, nser, fan, breaks, coef):
     return gain * v, gain * d / scale
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _kernel_flow(omega, s_cond, rho, npar, nser, k_ref, kl, fan, breaks, coef):
     """Fan flow (safeguarded Newton on g(Q), bracketed on the falling branch of the curve)."""
     if s_cond <= 0.0 or omega <= 0.0:
@@ -895,7 +1212,7 @@ def _kernel_flow(omega, s_cond, rho, npar, nser, k_ref, kl, fan, breaks, coef):
     return q
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _kernel_torque_gap(
     w, s_cond, rho, npar, nser, k_ref, kl, eta, stall, no_load, fan, breaks, coef
 ):
@@ -907,7 +1224,7 @@ def _kernel_torque_gap(
     return stall * (1.0 - w / no_load) - dp * q / (eta * w * npar * nser)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _kernel_speed(
     w_set, on, governed, s_cond, rho, npar, nser, k_ref, kl, eta, stall, no_load, fan, breaks, coef
 ):
@@ -954,15 +1271,23 @@ def _kernel_speed(
     return c
 
 
-@nb.njit(cache=True)
-def operating_point_kernel(areas, rho, P, module_out, cluster_out, nozzle_flow, nozzle_thrust):
-    """Compiled operating point at nozzle open areas (Nz,) [m^2] and density rho [kg/m^3].
+FAN_ETA, FAN_ETA_MOTOR, FAN_THRUST_FACTOR, FAN_JET_CONTRACTION = range(8, 12)
+"""Indices of the scalars :func:`pack_kernel_arrays` adds to the fan array."""
+MOD_NPAR, MOD_NSER, MOD_SPEED, MOD_ON, MOD_GOVERNED, MOD_STALL, MOD_NO_LOAD = range(7)
+MOD_K, MOD_K1, MOD_LEAK = range(7, 10)
+"""Columns of the per-module array of :func:`pack_kernel_arrays`."""
 
-    Fills ``module_out`` (Nm, 8): flow, fan pressure, plenum pressure, speed, air power, shaft
-    power, electrical power, leak flow (the :class:`OperatingPoint` fields); ``cluster_out`` (Nc,)
-    [Pa]; ``nozzle_flow`` and ``nozzle_thrust`` (Nz,). Pinned to :func:`operating_point`.
+
+@nb.njit(cache=True, error_model="numpy")
+def pack_kernel_arrays(P):
+    """The bundle's scalars and per-module numbers as two arrays (:func:`operating_point_arrays`).
+
+    Returns ``fan`` (12,): the curve's end, peak and free delivery, reference speed, density and
+    size (``FAN_*``), then the fan and motor efficiencies, the thrust factor and ``Cd_c``; and
+    ``mod`` (Nm, 10): fans in parallel and in series, set speed, motor on, governed, stall torque,
+    no-load speed, internal k, laminar k_1, leak area (``MOD_*``).
     """
-    fan = np.empty(8)
+    fan = np.empty(12)
     fan[FAN_Q_END] = P.fan_q_end
     fan[FAN_P_END] = P.fan_p_end
     fan[FAN_SLOPE_END] = P.fan_slope_end
@@ -971,11 +1296,35 @@ def operating_point_kernel(areas, rho, P, module_out, cluster_out, nozzle_flow, 
     fan[FAN_W_REF] = P.fan_reference_speed
     fan[FAN_RHO_REF] = P.fan_reference_density
     fan[FAN_SIZE] = P.fan_size_ratio
-    breaks, coef = P.fan_breaks, P.fan_coef
-    eta, eta_motor = P.fan_efficiency, P.motor_efficiency
-    cl_module, cl_duct = P.cluster_module, P.cluster_duct_k
-    nz_cluster, nz_cd = P.nozzle_cluster, P.nozzle_cd
+    fan[FAN_ETA] = P.fan_efficiency
+    fan[FAN_ETA_MOTOR] = P.motor_efficiency
+    fan[FAN_THRUST_FACTOR] = P.thrust_factor
+    fan[FAN_JET_CONTRACTION] = P.jet_contraction
     nm = P.n_parallel.size
+    mod = np.empty((nm, 10))
+    for m in range(nm):
+        mod[m, MOD_NPAR] = P.n_parallel[m]
+        mod[m, MOD_NSER] = P.n_series[m]
+        mod[m, MOD_SPEED] = P.speed[m]
+        mod[m, MOD_ON] = 1.0 if P.motor_on[m] else 0.0
+        mod[m, MOD_GOVERNED] = 1.0 if P.motor_governed[m] else 0.0
+        mod[m, MOD_STALL] = P.motor_stall_torque[m]
+        mod[m, MOD_NO_LOAD] = P.motor_no_load_speed[m]
+        mod[m, MOD_K] = P.internal_k[m]
+        mod[m, MOD_K1] = P.internal_linear[m]
+        mod[m, MOD_LEAK] = P.leak_area[m]
+    return fan, mod
+
+
+@nb.njit(cache=True, error_model="numpy")
+def operating_point_arrays(
+    areas, rho, fan, breaks, coef, mod, cl_module, cl_duct, nz_cluster, nz_cd, module_out,
+    cluster_out, nozzle_flow, nozzle_thrust,
+):  # fmt: skip
+    """:func:`operating_point_kernel` on plain arrays (``fan``, ``mod`` from
+    :func:`pack_kernel_arrays`, the rest the bundle's own), for callers that bind them once."""
+    eta, eta_motor = fan[FAN_ETA], fan[FAN_ETA_MOTOR]
+    nm = mod.shape[0]
     nc = cl_duct.size
     nz = nz_cd.size
     dr = rho / fan[FAN_RHO_REF]
@@ -985,17 +1334,18 @@ def operating_point_kernel(areas, rho, P, module_out, cluster_out, nozzle_flow, 
     for i in range(nz):
         cluster_out[nz_cluster[i]] += nz_cd[i] * areas[i]
     for m in range(nm):
-        s_cond = P.leak_area[m] / math.sqrt(half_rho)
+        leak = mod[m, MOD_LEAK]
+        s_cond = leak / math.sqrt(half_rho)
         for c in range(nc):
             if cl_module[c] == m:
                 a = cluster_out[c]
                 s_cond += a / math.sqrt(cl_duct[c] * dr * a * a + half_rho)
-        npar, nser = P.n_parallel[m], P.n_series[m]
-        k_ref, kl = P.internal_k[m], P.internal_linear[m]
+        npar, nser = mod[m, MOD_NPAR], mod[m, MOD_NSER]
+        k_ref, kl = mod[m, MOD_K], mod[m, MOD_K1]
         w = _kernel_speed(
-            P.speed[m],
-            P.motor_on[m],
-            P.motor_governed[m],
+            mod[m, MOD_SPEED],
+            mod[m, MOD_ON] > 0.5,
+            mod[m, MOD_GOVERNED] > 0.5,
             s_cond,
             rho,
             npar,
@@ -1003,8 +1353,8 @@ def operating_point_kernel(areas, rho, P, module_out, cluster_out, nozzle_flow, 
             k_ref,
             kl,
             eta,
-            P.motor_stall_torque[m],
-            P.motor_no_load_speed[m],
+            mod[m, MOD_STALL],
+            mod[m, MOD_NO_LOAD],
             fan,
             breaks,
             coef,
@@ -1020,19 +1370,35 @@ def operating_point_kernel(areas, rho, P, module_out, cluster_out, nozzle_flow, 
         module_out[m, 4] = air
         module_out[m, 5] = air / eta
         module_out[m, 6] = air / (eta * eta_motor)
-        module_out[m, 7] = P.leak_area[m] * math.sqrt(2.0 * p0 / rho)
+        module_out[m, 7] = leak * math.sqrt(2.0 * p0 / rho)
         for c in range(nc):
             if cl_module[c] == m:
                 a = cluster_out[c]
                 cluster_out[c] = p0 * half_rho / (cl_duct[c] * dr * a * a + half_rho)
+    gain = fan[FAN_THRUST_FACTOR] * 2.0 / fan[FAN_JET_CONTRACTION]
     for i in range(nz):
         pz = cluster_out[nz_cluster[i]]
         cd = nz_cd[i]
         nozzle_flow[i] = cd * areas[i] * math.sqrt(2.0 * pz / rho)
-        nozzle_thrust[i] = P.thrust_factor * 2.0 * cd * cd * areas[i] * pz / P.jet_contraction
+        nozzle_thrust[i] = gain * cd * cd * areas[i] * pz
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
+def operating_point_kernel(areas, rho, P, module_out, cluster_out, nozzle_flow, nozzle_thrust):
+    """Compiled operating point at nozzle open areas (Nz,) [m^2] and density rho [kg/m^3].
+
+    Fills ``module_out`` (Nm, 8): flow, fan pressure, plenum pressure, speed, air power, shaft
+    power, electrical power, leak flow (the :class:`OperatingPoint` fields); ``cluster_out`` (Nc,)
+    [Pa]; ``nozzle_flow`` and ``nozzle_thrust`` (Nz,). Pinned to :func:`operating_point`.
+    """
+    fan, mod = pack_kernel_arrays(P)
+    operating_point_arrays(
+        areas, rho, fan, P.fan_breaks, P.fan_coef, mod, P.cluster_module, P.cluster_duct_k,
+        P.nozzle_cluster, P.nozzle_cd, module_out, cluster_out, nozzle_flow, nozzle_thrust,
+    )  # fmt: skip
+
+
+@nb.njit(cache=True, error_model="numpy")
 def _open_fraction(x, law, vp, travel, breaks, coef):
     x = min(max(x, 0.0), travel)
     if law == LAW_WEDGE:
@@ -1046,13 +1412,105 @@ def _open_fraction(x, law, vp, travel, breaks, coef):
     return ppoly_value(breaks, coef, x)
 
 
-@nb.njit(cache=True)
+open_fraction_value = _open_fraction
+"""``open_fraction_value(x, law, valve_params, travel, valve_breaks, valve_coef)``: the compiled
+open share of nozzle A on plain arrays (:func:`open_fraction`)."""
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _open_fraction_slope(x, law, vp, travel, breaks, coef):
+    """(open share, its derivative [1/m]) of nozzle A at valve position x (0 outside the travel)."""
+    if x < 0.0 or x > travel:
+        return _open_fraction(x, law, vp, travel, breaks, coef), 0.0
+    if law == LAW_WEDGE:
+        u = (vp[0] - x) / vp[0]
+        if u <= 0.0:
+            return 0.0, 0.0
+        u = min(u, 1.0)
+        n, beta = vp[1], vp[2]
+        g = beta * u**n
+        c = math.sqrt(1.0 + beta * beta) / beta
+        s = 1.0 + g * g
+        dg_dx = -beta * n * u ** (n - 1.0) / vp[0]
+        return c * g / math.sqrt(s), c * dg_dx / (s * math.sqrt(s))
+    if law == LAW_FLAP:
+        th = vp[3] - x * vp[3] / travel
+        c0 = math.cos(vp[2])
+        den = c0 - math.cos(vp[2] + vp[3])
+        return (c0 - math.cos(vp[2] + th)) / den, -math.sin(vp[2] + th) / den * vp[3] / travel
+    return ppoly_value_slope(breaks, coef, x)
+
+
+@nb.njit(cache=True, error_model="numpy")
+def valve_for_force(f, ca, cb, x_start, law, vp, travel, breaks, coef):
+    r"""Valve position x [m] at which a thruster gives the net force f [N] at frozen pressures.
+
+    Solves ``ca a(x) - cb a(travel - x) = f``, where ``ca`` and ``cb`` [N] are nozzle A's and B's
+    forces fully open at their present pressures (``f 2 Cd^2 A p / Cd_c``; ``cb = 0`` for a single
+    nozzle) and ``a`` the open share of the valve law. The left side falls with x, so the root is
+    bracketed on the travel; a Newton step from ``x_start`` (the valve's present position) is
+    taken wherever it stays inside the bracket, bisection otherwise. A force beyond the ends gives
+    the end (the servo's saturation); with no force to give (``ca = cb = 0``) the valve stays.
+    """
+    a0, _ = _open_fraction_slope(0.0, law, vp, travel, breaks, coef)
+    a1, _ = _open_fraction_slope(travel, law, vp, travel, breaks, coef)
+    top = ca * a0 - cb * a1
+    bottom = ca * a1 - cb * a0
+    if not top > bottom:
+        return min(max(x_start, 0.0), travel)
+    if f >= top:
+        return 0.0
+    if f <= bottom:
+        return travel
+    lo, hi = 0.0, travel
+    x = min(max(x_start, 0.0), travel)
+    if not lo < x < hi:
+        x = 0.5 * travel
+    tol = 1e-13 * travel
+    for _ in range(200):
+        va, da = _open_fraction_slope(x, law, vp, travel, breaks, coef)
+        vb, db = _open_fraction_slope(travel - x, law, vp, travel, breaks, coef)
+        h = ca * va - cb * vb - f
+        if h == 0.0:
+            return x
+        if h > 0.0:
+            lo = x
+        else:
+            hi = x
+        dh = ca * da + cb * db
+        xn = 0.5 * (lo + hi)
+        if dh < 0.0:
+            cand = x - h / dh
+            if lo < cand < hi:
+                xn = cand
+                if abs(cand - x) <= tol:
+                    return cand
+        if hi - lo <= tol:
+            return xn
+        x = xn
+    return x
+
+
+@nb.njit(cache=True, error_model="numpy")
+def nozzle_areas_arrays(x, law, vp, travel, vb, vc, full, single, areas):
+    """Open areas (2M,) [m^2] of nozzles A, B at valve positions x (M,) (compiled
+    :func:`nozzle_areas`, on plain arrays)."""
+    for j in range(x.size):
+        areas[2 * j] = _open_fraction(x[j], law, vp, travel, vb, vc) * full[2 * j]
+        if single[j]:
+            areas[2 * j + 1] = 0.0
+        else:
+            fb = _open_fraction(travel - x[j], law, vp, travel, vb, vc)
+            areas[2 * j + 1] = fb * full[2 * j + 1]
+
+
+@nb.njit(cache=True, error_model="numpy")
 def open_fraction_kernel(x, P):
     """Open share of nozzle A at valve position x [m] (compiled :func:`open_fraction`)."""
     return _open_fraction(x, P.valve_law, P.valve_params, P.travel, P.valve_breaks, P.valve_coef)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def unit_forces_kernel(
     x, rho, P, areas, module_out, cluster_out, nozzle_flow, nozzle_thrust, force_out
 ):
@@ -1061,15 +1519,85 @@ def unit_forces_kernel(
     The work arrays ``areas``, ``nozzle_flow``, ``nozzle_thrust`` (2M,), ``module_out`` (Nm, 8) and
     ``cluster_out`` (Nc,) are filled too, so the caller can read the state of the air system.
     """
-    law, vp, travel = P.valve_law, P.valve_params, P.travel
-    vb, vc, full, single = P.valve_breaks, P.valve_coef, P.nozzle_area, P.single
-    for j in range(x.size):
-        areas[2 * j] = _open_fraction(x[j], law, vp, travel, vb, vc) * full[2 * j]
-        if single[j]:
-            areas[2 * j + 1] = 0.0
-        else:
-            fb = _open_fraction(travel - x[j], law, vp, travel, vb, vc)
-            areas[2 * j + 1] = fb * full[2 * j + 1]
+    nozzle_areas_arrays(
+        x, P.valve_law, P.valve_params, P.travel, P.valve_breaks, P.valve_coef, P.nozzle_area,
+        P.single, areas,
+    )  # fmt: skip
     operating_point_kernel(areas, rho, P, module_out, cluster_out, nozzle_flow, nozzle_thrust)
     for j in range(x.size):
         force_out[j] = nozzle_thrust[2 * j] - nozzle_thrust[2 * j + 1]
+
+
+@nb.njit(cache=True, error_model="numpy")
+def thruster_forces_batch(xs, rho, P, out, flows):
+    """Net thruster forces ``out`` (K, M) [N] and fan flows ``flows`` (K, Nm) [m^3/s] at K sets
+    of valve positions ``xs`` (K, M) [m] (the compiled :func:`thruster_forces`, for corner
+    enumerations and samples)."""
+    m = xs.shape[1]
+    nm, nc = P.n_parallel.size, P.cluster_duct_k.size
+    fan, mod = pack_kernel_arrays(P)
+    areas = np.empty(2 * m)
+    mo = np.empty((nm, 8))
+    co = np.empty(nc)
+    qn = np.empty(2 * m)
+    tn = np.empty(2 * m)
+    for k in range(xs.shape[0]):
+        nozzle_areas_arrays(
+            xs[k], P.valve_law, P.valve_params, P.travel, P.valve_breaks, P.valve_coef,
+            P.nozzle_area, P.single, areas,
+        )  # fmt: skip
+        operating_point_arrays(
+            areas, rho, fan, P.fan_breaks, P.fan_coef, mod, P.cluster_module, P.cluster_duct_k,
+            P.nozzle_cluster, P.nozzle_cd, mo, co, qn, tn,
+        )  # fmt: skip
+        for j in range(m):
+            out[k, j] = tn[2 * j] - tn[2 * j + 1]
+        for i in range(nm):
+            flows[k, i] = mo[i, 0]
+
+
+@nb.njit(cache=True, error_model="numpy")
+def coupled_inverse_kernel(f, working, rho, P, x, iterations):
+    """Valve positions x (M,) [m], in place, at which the working thrusters give the net forces
+    f (M,) [N] together; True when the forces agree to 1e-12 of their scale.
+
+    Each pass solves the operating point at x and moves every working valve half-way to its
+    frozen-pressure inverse (:func:`valve_for_force`) at the pressures found, as the servo loop
+    does; the pressures follow the valves, so the passes converge on the valves that give every
+    force at once (for forces inside :func:`guaranteed_bounds`, such valves exist).
+    """
+    m = x.size
+    nm, nc = P.n_parallel.size, P.cluster_duct_k.size
+    fan, mod = pack_kernel_arrays(P)
+    areas = np.empty(2 * m)
+    mo = np.empty((nm, 8))
+    co = np.empty(nc)
+    qn = np.empty(2 * m)
+    tn = np.empty(2 * m)
+    law, vp, travel, vb, vc = P.valve_law, P.valve_params, P.travel, P.valve_breaks, P.valve_coef
+    gain = fan[FAN_THRUST_FACTOR] * 2.0 / fan[FAN_JET_CONTRACTION]
+    scale = 1e-300
+    for j in range(m):
+        if working[j]:
+            scale = max(scale, abs(f[j]))
+    for _ in range(iterations):
+        nozzle_areas_arrays(x, law, vp, travel, vb, vc, P.nozzle_area, P.single, areas)
+        operating_point_arrays(
+            areas, rho, fan, P.fan_breaks, P.fan_coef, mod, P.cluster_module, P.cluster_duct_k,
+            P.nozzle_cluster, P.nozzle_cd, mo, co, qn, tn,
+        )  # fmt: skip
+        worst = 0.0
+        for j in range(m):
+            if working[j]:
+                worst = max(worst, abs(tn[2 * j] - tn[2 * j + 1] - f[j]))
+        if worst <= 1e-12 * scale:
+            return True
+        for j in range(m):
+            if not working[j]:
+                continue
+            ia, ib = 2 * j, 2 * j + 1
+            ca = gain * P.nozzle_cd[ia] ** 2 * P.nozzle_area[ia] * co[P.nozzle_cluster[ia]]
+            cb = gain * P.nozzle_cd[ib] ** 2 * P.nozzle_area[ib] * co[P.nozzle_cluster[ib]]
+            target = valve_for_force(f[j], ca, cb, x[j], law, vp, travel, vb, vc)
+            x[j] = 0.5 * (x[j] + target)
+    return False

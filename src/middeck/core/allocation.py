@@ -717,17 +717,19 @@ def redistribute_kernel(b, pinv, wrench, lo, hi, weights):
     return f
 
 
-def authority_signed(b, f_max, f_min=None) -> np.ndarray:
+def authority_signed(b, f_max, f_min=None, offset=None) -> np.ndarray:
     """(2, 6) largest pure force and torque along ``+e_k`` (row 0) and ``-e_k`` (row 1).
 
-    ``max s`` with ``B f = s e_k`` within the bounds, a linear programme per direction
-    (scipy.optimize.linprog), so it holds for redundant and one-sided sets.
+    ``max s`` with ``B f + w_0 = s e_k`` within the bounds, a linear programme per direction
+    (scipy.optimize.linprog), so it holds for redundant and one-sided sets. ``offset`` (6,) is a
+    wrench ``w_0`` the thrusters cannot change (a stuck valve's force; default none).
     """
     from scipy.optimize import linprog
 
     b = np.asarray(b, dtype=float)
     m = b.shape[1]
     lo, hi = bounds(f_max, f_min, m)
+    rhs = np.zeros(6) if offset is None else -np.asarray(offset, dtype=float)
     out = np.empty((2, 6))
     c = np.zeros(m + 1)
     c[-1] = -1.0
@@ -737,14 +739,41 @@ def authority_signed(b, f_max, f_min=None) -> np.ndarray:
             e = np.zeros(6)
             e[k] = sign
             a_eq = np.hstack([b, -e[:, None]])
-            res = linprog(c, A_eq=a_eq, b_eq=np.zeros(6), bounds=box, method="highs")
+            res = linprog(c, A_eq=a_eq, b_eq=rhs, bounds=box, method="highs")
             out[sign_row, k] = max(float(res.x[-1]), 0.0) if res.status == 0 else 0.0
     return out
 
 
-def authority(b, f_max, f_min=None) -> np.ndarray:
-    """(6,) largest pure force [N] and torque [N m] per axis that is available both ways."""
-    return authority_signed(b, f_max, f_min).min(axis=0)
+def authority_along(b, f_max, f_min, direction, offset=None) -> tuple[float, np.ndarray | None]:
+    """``(s, f)``: the largest s with ``B f + w_0 = s d`` within the bounds, and its forces.
+
+    One linear programme (scipy HiGHS) for one wrench direction d (6,); ``(0, None)`` when no
+    positive s is feasible. ``offset`` is the fixed wrench ``w_0`` (default none).
+    """
+    from scipy.optimize import linprog
+
+    b = np.asarray(b, dtype=float)
+    m = b.shape[1]
+    lo, hi = bounds(f_max, f_min, m)
+    d = np.asarray(direction, dtype=float)
+    c = np.zeros(m + 1)
+    c[-1] = -1.0
+    res = linprog(
+        c,
+        A_eq=np.hstack([b, -d[:, None]]),
+        b_eq=np.zeros(6) if offset is None else -np.asarray(offset, dtype=float),
+        bounds=list(zip(lo, hi, strict=True)) + [(0, None)],
+        method="highs",
+    )
+    if res.status != 0:
+        return 0.0, None
+    return max(float(res.x[-1]), 0.0), res.x[:m]
+
+
+def authority(b, f_max, f_min=None, offset=None) -> np.ndarray:
+    """(6,) largest pure force [N] and torque [N m] per axis that is available both ways
+    (``offset``: a fixed wrench, see :func:`authority_signed`)."""
+    return authority_signed(b, f_max, f_min, offset).min(axis=0)
 
 
 def runaway_force(directions_D, f_max, f_min=None) -> float:

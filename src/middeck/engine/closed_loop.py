@@ -10,7 +10,9 @@ Within each step ``[t_k, t_k + dt)``, with ``t_k = k dt``:
    held over the step;
 4. each valve moves exactly under that voltage (hard stops, no wind-up); the lagged thrust is
    integrated exactly for a quadratic target through the step's start, middle and end; the noise
-   is drawn once per step and held;
+   is drawn once per step and held. With the plenum model (``ActuatorParams.plenum``) the nozzle
+   forces at the step's middle and end come from the air system's operating point at every
+   valve's position there (all nozzles share the fans), solved afresh whenever a valve moved;
 5. the free-flyer advances by RK4, each stage seeing the thrust and the host at its own instant.
 
 The kernel runs one run; :mod:`middeck.sim.run` loops over runs and time chunks.
@@ -24,6 +26,16 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
+from ..core.air_system import (
+    FAN_JET_CONTRACTION,
+    FAN_THRUST_FACTOR,
+    AirSystemParams,
+    nozzle_areas_arrays,
+    open_fraction_value,
+    operating_point_arrays,
+    pack_kernel_arrays,
+    valve_for_force,
+)
 from ..core.allocation import box_qp_kernel, redistribute_into, scale_into
 from ..core.control import pid_integrate, pid_update, reference_step
 from ..core.sources import N_SOURCES
@@ -112,6 +124,9 @@ class ActuatorParams(NamedTuple):
     lookup: np.ndarray  # (K + 1,) int64 uniform-grid index of breaks (core.thruster.ppoly_lookup)
     inv_lookup: np.ndarray  # the same for inv_breaks
     inv1_lookup: np.ndarray  # the same for inv1_breaks
+    plenum: bool  # forces from the air system's operating point (thrusters.model = "plenum")
+    rho: float  # [kg/m^3] cabin density, for the air system
+    air: AirSystemParams  # the fan-plenum-nozzle model (an inert one with the table model)
 
 
 class ControlParams(NamedTuple):
@@ -408,6 +423,71 @@ def _servo_voltages(
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
+def _servo_voltages_plenum(
+    f_cmd, valve, voltage, failed, neutral, calibration, servo_gain, v_sat, c_open, law, vp,
+    travel, vb, vc, on,
+):  # fmt: skip
+    """Valve-servo voltages with the plenum model: each target is where the valve gives its
+    allocated force at the present nozzle pressures (``c_open`` (2, M): nozzle A's and B's force
+    fully open there), found from the valve's measured position; as the valves move the
+    pressures follow, so the servo loop converges on the valves that give every force at once.
+    A failed thruster's motor is dead (no voltage: its valve stays where it stuck)."""
+    for i in range(valve.size):
+        if failed[i]:
+            voltage[i] = 0.0
+            continue
+        measured = valve[i] - calibration[i]  # the encoder misses the calibration error
+        if on:
+            target = valve_for_force(
+                f_cmd[i], c_open[0, i], c_open[1, i], measured, law, vp, travel, vb, vc
+            )
+        else:
+            target = neutral[i]
+        v = servo_gain * (target - measured)
+        voltage[i] = min(max(v, -v_sat), v_sat)
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def _plenum_bounds(c_open, failed, single, a0, a1, lo, hi):
+    """The allocation's bounds with the plenum model, linearised about the present operating
+    point: each thruster fully one way at the pressures its nozzles now see, the others where
+    they are (``a0``, ``a1``: the valve law's open share at 0 and at the full travel); 0 for a
+    failed thruster. Opening a nozzle lowers the pressure, so these promise a little more than
+    the thruster gives alone; the next control period sees the pressures that follow."""
+    for i in range(lo.size):
+        if failed[i]:
+            lo[i] = 0.0
+            hi[i] = 0.0
+            continue
+        ca, cb = c_open[0, i], c_open[1, i]
+        hi[i] = max(ca * a0 - cb * a1, 0.0)
+        lo[i] = 0.0 if single[i] else min(ca * a1 - cb * a0, 0.0)
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _plenum_nozzles(
+    x, rho, law, vp, travel, vb, vc, full, single, fan, fan_breaks, fan_coef, mod, cl_module,
+    cl_duct, nz_cluster, nz_cd, areas, mo, co, qn, tn, out, c_open,
+):  # fmt: skip
+    """Nozzle A's and B's forces ``out`` (2, M) [N] at valve positions x (M,) from the air
+    system's operating point, and ``c_open`` (2, M) [N], each nozzle's force fully open at the
+    pressures it now sees (for the servo); ``areas``, ``mo``, ``co``, ``qn``, ``tn`` are the
+    operating point's work arrays (:func:`middeck.core.air_system.operating_point_arrays`)."""
+    nozzle_areas_arrays(x, law, vp, travel, vb, vc, full, single, areas)
+    operating_point_arrays(
+        areas, rho, fan, fan_breaks, fan_coef, mod, cl_module, cl_duct, nz_cluster, nz_cd, mo, co,
+        qn, tn,
+    )  # fmt: skip
+    gain = fan[FAN_THRUST_FACTOR] * 2.0 / fan[FAN_JET_CONTRACTION]
+    for j in range(x.size):
+        out[0, j] = tn[2 * j]
+        out[1, j] = tn[2 * j + 1]
+        for s in range(2):
+            i = 2 * j + s
+            c_open[s, j] = gain * nz_cd[i] * nz_cd[i] * full[i] * co[nz_cluster[i]]
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
 def _thesis_voltages(pinv, thesis_u, voltage, failed, v_sat, on):
     """Thesis drive: the T(s) outputs spread over the motors."""
     for i in range(voltage.size):
@@ -498,10 +578,40 @@ def closed_loop_kernel(
     lat_row = min(c.latency_steps // c.sensor_ratio, meas_buf.shape[0] - 1)
     valve0 = valve.copy()
     noz = np.empty((2, m))  # nozzle A and B forces at the current valve positions
-    for n_ in range(m):
-        noz[0, n_], noz[1, n_] = _nozzles(
-            breaks, coef, lookup, travel, gain_a[n_], gain_b[n_], valve[n_]
-        )
+    # the plenum model's arrays, bound once, and its scratch (docs/air_system.md, Integration)
+    plenum = a.plenum
+    ap = a.air
+    air_fan, air_mod = pack_kernel_arrays(ap)
+    air_law, air_vp, air_vb, air_vc = ap.valve_law, ap.valve_params, ap.valve_breaks, ap.valve_coef
+    air_full, air_single, air_fb, air_fc = ap.nozzle_area, ap.single, ap.fan_breaks, ap.fan_coef
+    air_clm, air_cld, air_nzc, air_cd = (
+        ap.cluster_module, ap.cluster_duct_k, ap.nozzle_cluster, ap.nozzle_cd,
+    )  # fmt: skip
+    rho, air_travel = a.rho, ap.travel
+    nz2 = 2 * m if plenum else 0
+    air_areas, air_qn, air_tn = np.empty(nz2), np.empty(nz2), np.empty(nz2)
+    air_mo = np.empty((air_mod.shape[0] if plenum else 0, 8))
+    air_co = np.empty(air_cld.size if plenum else 0)
+    c_open = np.zeros((2, m))  # each nozzle's force fully open at its present pressure
+    noz_m = np.empty((2, m))  # at the step's middle and end
+    noz_1 = np.empty((2, m))
+    x_m = np.empty(m)
+    x_1 = np.empty(m)
+    lo_now = np.zeros(m)  # the allocation's bounds at the present operating point
+    hi_now = np.zeros(m)
+    air_a0 = open_fraction_value(0.0, air_law, air_vp, air_travel, air_vb, air_vc)
+    air_a1 = open_fraction_value(air_travel, air_law, air_vp, air_travel, air_vb, air_vc)
+    if plenum:
+        _plenum_nozzles(
+            valve, rho, air_law, air_vp, air_travel, air_vb, air_vc, air_full, air_single, air_fan,
+            air_fb, air_fc, air_mod, air_clm, air_cld, air_nzc, air_cd, air_areas, air_mo, air_co,
+            air_qn, air_tn, noz, c_open,
+        )  # fmt: skip
+    else:
+        for n_ in range(m):
+            noz[0, n_], noz[1, n_] = _nozzles(
+                breaks, coef, lookup, travel, gain_a[n_], gain_b[n_], valve[n_]
+            )
     first = (k0 + record_every - 1) // record_every
     x = st.flyer
     r = (x[0], x[1], x[2])
@@ -533,8 +643,12 @@ def closed_loop_kernel(
                 wrench_D[n_] = f_D[n_]
                 wrench_D[3 + n_] = u[3 + n_]
             if c.drive == 0:
+                f_lo, f_hi = a.f_min, a.f_max
+                if plenum:  # each thruster's range at the pressures it now sees
+                    _plenum_bounds(c_open, a.failed, air_single, air_a0, air_a1, lo_now, hi_now)
+                    f_lo, f_hi = lo_now, hi_now
                 if _allocate(
-                    c.allocator, alloc_b, c.pinv, c.lift, c.alloc_weights, a.f_min, a.f_max,
+                    c.allocator, alloc_b, c.pinv, c.lift, c.alloc_weights, f_lo, f_hi,
                     q_m, wrench_D, f_cmd, achieved, u_sat, pinned, cols, gram,
                 ):  # fmt: skip
                     met.saturated += 1.0
@@ -549,7 +663,12 @@ def closed_loop_kernel(
                 )
         # 3. voltages
         if a.enabled:
-            if c.drive == 0:
+            if c.drive == 0 and plenum:
+                _servo_voltages_plenum(
+                    f_cmd, valve, voltage, a.failed, a.neutral, a.calibration, c.servo_gain,
+                    a.v_sat, c_open, air_law, air_vp, air_travel, air_vb, air_vc, c.enabled,
+                )  # fmt: skip
+            elif c.drive == 0:
                 _servo_voltages(
                     f_cmd, valve, voltage, a.failed, a.neutral, single, a.calibration, a.size,
                     a.scale, c.servo_gain, a.v_sat, a.inv_breaks, a.inv_coef, a.inv_lookup,
@@ -559,24 +678,65 @@ def closed_loop_kernel(
                 _thesis_voltages(c.pinv, st.thesis_u, voltage, a.failed, a.v_sat, c.enabled)
         # 4. actuators over the step: the nozzle forces at the valve's start are those at the
         # previous step's end; a valve that does not move needs no new evaluation
-        if a.enabled:
+        if a.enabled and plenum:
+            # every valve first, then the operating points at the middle and the end (a valve's
+            # force depends on all of them), reused where nothing moved
+            moved_m = False
+            moved_1 = False
             for n_ in range(m):
                 volt = voltage[n_]
                 rate = 0.0 if abs(volt) < a.v_deadband else a.gear * a.k_m * volt
                 x0 = valve[n_]
-                valve0[n_] = x0
-                fa0 = noz[0, n_]
-                fb0 = noz[1, n_]
-                xm = valve_after(x0, rate, 0.5 * dt, travel)
-                x1 = valve_after(x0, rate, dt, travel)
-                if xm == x0:
-                    fam, fbm = fa0, fb0
+                x_m[n_] = valve_after(x0, rate, 0.5 * dt, travel)
+                x_1[n_] = valve_after(x0, rate, dt, travel)
+                moved_m = moved_m or x_m[n_] != x0
+                moved_1 = moved_1 or x_1[n_] != x_m[n_]
+            if moved_m:
+                _plenum_nozzles(
+                    x_m, rho, air_law, air_vp, air_travel, air_vb, air_vc, air_full, air_single,
+                    air_fan, air_fb, air_fc, air_mod, air_clm, air_cld, air_nzc, air_cd, air_areas,
+                    air_mo, air_co, air_qn, air_tn, noz_m, c_open,
+                )  # fmt: skip
+            else:
+                noz_m[:, :] = noz
+            if moved_1:
+                _plenum_nozzles(
+                    x_1, rho, air_law, air_vp, air_travel, air_vb, air_vc, air_full, air_single,
+                    air_fan, air_fb, air_fc, air_mod, air_clm, air_cld, air_nzc, air_cd, air_areas,
+                    air_mo, air_co, air_qn, air_tn, noz_1, c_open,
+                )  # fmt: skip
+            else:
+                noz_1[:, :] = noz_m
+        if a.enabled:
+            for n_ in range(m):
+                if plenum:
+                    x0 = valve[n_]
+                    valve0[n_] = x0
+                    x1 = x_1[n_]
+                    fa0, fb0 = noz[0, n_], noz[1, n_]
+                    fam, fbm = noz_m[0, n_], noz_m[1, n_]
+                    fa1, fb1 = noz_1[0, n_], noz_1[1, n_]
                 else:
-                    fam, fbm = _nozzles(breaks, coef, lookup, travel, gain_a[n_], gain_b[n_], xm)
-                if x1 == xm:
-                    fa1, fb1 = fam, fbm
-                else:
-                    fa1, fb1 = _nozzles(breaks, coef, lookup, travel, gain_a[n_], gain_b[n_], x1)
+                    volt = voltage[n_]
+                    rate = 0.0 if abs(volt) < a.v_deadband else a.gear * a.k_m * volt
+                    x0 = valve[n_]
+                    valve0[n_] = x0
+                    fa0 = noz[0, n_]
+                    fb0 = noz[1, n_]
+                    xm = valve_after(x0, rate, 0.5 * dt, travel)
+                    x1 = valve_after(x0, rate, dt, travel)
+                    if xm == x0:
+                        fam, fbm = fa0, fb0
+                    else:
+                        fam, fbm = _nozzles(
+                            breaks, coef, lookup, travel, gain_a[n_], gain_b[n_], xm
+                        )
+                    if x1 == xm:
+                        fa1, fb1 = fam, fbm
+                    else:
+                        fa1, fb1 = _nozzles(
+                            breaks, coef, lookup, travel, gain_a[n_], gain_b[n_], x1
+                        )
                 noz[0, n_] = fa1
                 noz[1, n_] = fb1
                 u0 = fa0 - fb0

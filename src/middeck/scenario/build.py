@@ -155,9 +155,15 @@ def thruster_geometry(s: Scenario):
 def thruster_bounds(s: Scenario) -> tuple[np.ndarray, np.ndarray]:
     """(lo, hi), each (M,) [N]: the force range of every thruster at the cabin density.
 
-    A T-nozzle ranges over +-(full-on net force), a single nozzle over [0, fully open force],
-    both times its ``force_scale``; a failed thruster over [0, 0].
+    Table model: a T-nozzle ranges over +-(full-on net force), a single nozzle over [0, fully
+    open force], both times its ``force_scale``; a failed thruster over [0, 0]. Plenum model: the
+    box every thruster can give whatever the other valves do, with every working valve where its
+    thruster is most open (:func:`middeck.core.air_system.guaranteed_bounds`; any force vector
+    in it can be met by all valves at once).
     """
+    if s.thrusters.model == "plenum":
+        lim = plenum_limits(s)
+        return lim["lo"].copy(), lim["hi"].copy()
     curve = s.thrusters.force_curve.curve()
     scale = s.cabin.density / s.cabin.reference_density_kg_m3
     failed = set(s.thrusters.failed)
@@ -199,9 +205,35 @@ def axis_authority(s: Scenario) -> np.ndarray:
     if key not in _AUTHORITY_CACHE:
         if len(_AUTHORITY_CACHE) > 256:
             _AUTHORITY_CACHE.clear()
-        lo, hi = thruster_bounds(s)
-        _AUTHORITY_CACHE[key] = authority(allocation_map(s), hi, lo)
+        if s.thrusters.model == "plenum":
+            both = authority_along(s, np.vstack([np.eye(6), -np.eye(6)]))
+            _AUTHORITY_CACHE[key] = np.minimum(both[:6], both[6:])
+        else:
+            lo, hi = thruster_bounds(s)
+            _AUTHORITY_CACHE[key] = authority(allocation_map(s), hi, lo)
     return _AUTHORITY_CACHE[key].copy()
+
+
+def authority_along(s: Scenario, directions) -> np.ndarray:
+    """(K,) largest wrench ``s`` along each direction d (K, 6) (force in D, torque about the CM).
+
+    Table model: the linear programme over the thrusters' bounds. Plenum model: the nonlinear
+    programme over the valve box with the coupled forces
+    (:func:`middeck.core.air_system.coupled_authority`; attained by actual valve positions).
+    """
+    from ..core.allocation import authority_along as lp_along
+
+    d = np.atleast_2d(np.asarray(directions, dtype=float))
+    if s.thrusters.model == "plenum":
+        from ..core.air_system import coupled_authority
+
+        _, _, _, b_full = thruster_geometry(s)
+        lim = plenum_limits(s)
+        out, _ = coupled_authority(lim["params"], lim["rho"], b_full, d, lim["fixed"])
+        return out
+    lo, hi = thruster_bounds(s)
+    b = allocation_map(s)
+    return np.array([lp_along(b, hi, lo, row)[0] for row in d])
 
 
 def servo_bandwidth(s: Scenario) -> float:
@@ -332,6 +364,14 @@ def loop_params(s: Scenario, step: dict | None = None):
     gains = plenum_gains(th.plenum_readings_g) if th.plenum_imbalance else np.ones(2 * m_thr)
     size = np.array([u.force_scale for u in th.units])
     f_lo, f_hi = thruster_bounds(s)
+    neutral = np.where(single, curve.travel, 0.5 * curve.travel)
+    plenum = th.model == "plenum"
+    if plenum:
+        air = air_system_params(s)
+        stuck = failed_valve_positions(s)
+        neutral = np.where(np.isnan(stuck), neutral, stuck)  # a failed valve stays where it stuck
+    else:
+        air = _inert_air_system(m_thr)
     phi, sig = gauss_markov_coefficients(dt, 1.0 / (2.0 * np.pi * th.noise.frequency_hz))
     act = ActuatorParams(
         positions_D=pos,
@@ -345,7 +385,7 @@ def loop_params(s: Scenario, step: dict | None = None):
         inv1_coef=inv1_coef,
         single=single,
         travel=curve.travel,
-        neutral=np.where(single, curve.travel, 0.5 * curve.travel),
+        neutral=neutral,
         calibration=np.array([u.calibration_cm for u in th.units]) * const.CM,
         size=size,
         gain_a=np.ascontiguousarray(gains[0::2] * size),
@@ -368,6 +408,9 @@ def loop_params(s: Scenario, step: dict | None = None):
         lookup=ppoly_lookup(breaks),
         inv_lookup=ppoly_lookup(inv_breaks),
         inv1_lookup=ppoly_lookup(inv1_breaks),
+        plenum=plenum,
+        rho=s.cabin.density,
+        air=air,
     )
     c = s.control
     ratio = round(1.0 / (c.rate_hz * dt))
@@ -418,6 +461,18 @@ def loop_params(s: Scenario, step: dict | None = None):
         att_noise=s.sensor.attitude_noise_rad,
     )
     return act, ctl, names
+
+
+def _inert_air_system(m: int):
+    """An air system of the kernels' types that the table model carries and never uses."""
+    from ..core import air_system as air
+
+    return air.make_params(
+        air.FanCurve.backward_curved(1.0, 1.0),
+        nozzle_cd=np.ones(2 * m),
+        nozzle_area=np.zeros(2 * m),
+        single=np.zeros(m, dtype=bool),
+    )
 
 
 # --------------------------------------------------------------------------- reaction wheels
@@ -667,7 +722,9 @@ def air_system_params(s: Scenario):
     Returns an :class:`middeck.core.air_system.AirSystemParams` for the numpy functions of
     :mod:`middeck.core.air_system` and its compiled kernels. Nozzles are ordered A1, B1, A2, B2,
     ...; a single nozzle's B has no area. With ``thrusters.plenum_imbalance`` each nozzle's Cd is
-    scaled by ``sqrt(reading / mean)`` of ``plenum_readings_g`` (Table D.7).
+    scaled by ``sqrt(reading / mean)`` of ``plenum_readings_g`` (Table D.7). The uncertainty
+    factors of ``[thrusters.air_system]`` (``internal_k_factor``, ``leak_area_factor``,
+    ``nozzle_cd_factor``) multiply the modules' values.
     """
     from ..core import air_system as air
     from .loader import ScenarioError
@@ -700,6 +757,7 @@ def air_system_params(s: Scenario):
             cluster[2 * i : 2 * i + 2] = where[n]
     if th.plenum_imbalance:
         cd = cd * air.cd_factors_from_readings(th.plenum_readings_g)
+    cd = cd * a.nozzle_cd_factor
     f = a.fan
     motor = None
     if f.motor is not None:
@@ -721,11 +779,78 @@ def air_system_params(s: Scenario):
         fan_efficiency=f.efficiency,
         motor_efficiency=f.motor.efficiency if f.motor is not None else 1.0,
         motor=motor,
-        internal_k=np.array([m.internal_k_Pa_s2_m6 for m in a.modules]),
+        internal_k=np.array([m.internal_k_Pa_s2_m6 for m in a.modules]) * a.internal_k_factor,
         internal_linear=np.array([m.internal_linear_Pa_s_m3 for m in a.modules]),
-        leak_area=np.array([m.leak_area_m2 for m in a.modules]),
+        leak_area=np.array([m.leak_area_m2 for m in a.modules]) * a.leak_area_factor,
         jet_contraction=a.jet_contraction,
         thrust_factor=a.thrust_factor,
         valve=a.valve.law(),
         single=np.array([u.kind == "single" for u in th.units]),
     )
+
+
+def failed_valve_positions(s: Scenario) -> np.ndarray:
+    """(M,) [m] where each failed thruster's valve is stuck (NaN for a working one).
+
+    ``thrusters.air_system.failed_valve``: ``neutral`` is the thruster's neutral (a T-nozzle's
+    middle, a single nozzle shut at the full travel), ``open`` valve position 0 and ``closed``
+    the full travel. The table model keeps a failed valve at its neutral.
+    """
+    th = s.thrusters
+    travel = th.force_curve.curve().travel
+    where = th.air_system.failed_valve if th.air_system is not None else "neutral"
+    failed = set(th.failed)
+    out = np.full(len(th.units), np.nan)
+    for i, u in enumerate(th.units):
+        if u.name in failed:
+            if where == "open":
+                out[i] = 0.0
+            elif where == "closed" or u.kind == "single":
+                out[i] = travel
+            else:
+                out[i] = 0.5 * travel
+    return out
+
+
+_PLENUM_CACHE: dict[str, dict] = {}
+
+
+def plenum_limits(s: Scenario) -> dict:
+    """What the coupled air system allows at the cabin density (plenum model), cached.
+
+    Keys: ``params`` (:class:`~middeck.core.air_system.AirSystemParams`), ``rho``; ``fixed``
+    (M,) stuck valve positions (NaN: working); ``lo``, ``hi`` (M,) [N] the allocation box of
+    :func:`middeck.core.air_system.guaranteed_bounds`; ``floor`` its operating point and
+    ``floor_x`` its valves; ``stuck`` (M,) [N] the stuck thrusters' forces there; ``neutral``
+    the operating point with every valve at neutral (stuck ones stuck); ``cooling`` the least
+    cooling flow's operating point (:func:`~middeck.core.air_system.cooling_floor`).
+    """
+    import json
+
+    from ..core import air_system as air
+
+    d = s.to_dict()
+    key = json.dumps([d["thrusters"], d["cabin"]], sort_keys=True)
+    if key not in _PLENUM_CACHE:
+        if len(_PLENUM_CACHE) > 256:
+            _PLENUM_CACHE.clear()
+        p = air_system_params(s)
+        rho = s.cabin.density
+        fixed = failed_valve_positions(s)
+        lo, hi, floor, floor_x = air.guaranteed_bounds(p, rho, fixed)
+        single = np.array([u.kind == "single" for u in s.thrusters.units])
+        neutral_x = np.where(np.isnan(fixed), np.where(single, p.travel, 0.5 * p.travel), fixed)
+        _PLENUM_CACHE[key] = {
+            "params": p,
+            "rho": rho,
+            "fixed": fixed,
+            "lo": lo,
+            "hi": hi,
+            "floor": floor,
+            "floor_x": floor_x,
+            "stuck": air.stuck_forces(p, rho, fixed, floor_x),
+            "neutral": air.operating_point(air.nozzle_areas(neutral_x, p), rho, p),
+            "neutral_x": neutral_x,
+            "cooling": air.cooling_floor(p, rho, fixed),
+        }
+    return _PLENUM_CACHE[key]

@@ -1121,6 +1121,26 @@ class AirSystemSettings(Section):
     modules: list[AirModuleSettings] = Field(min_length=1, max_length=16, description="modules")
     jet_contraction: Float = Field(1.0, gt=0, le=2, description="Cd_c of T = rho Q^2/(Cd_c A)")
     thrust_factor: Float = Field(1.0, gt=0, le=10, description="empirical factor (Astrobee 1.25)")
+    failed_valve: Literal["neutral", "open", "closed"] = Field(
+        "neutral",
+        description="where a failed thruster's valve is stuck: its neutral (a T-nozzle's middle, "
+        "a single nozzle shut), 'open' (valve position 0: nozzle A fully open) or 'closed' (the "
+        "full travel: nozzle A shut, a T-nozzle's B fully open); its nozzles still draw on the "
+        "fans",
+    )
+    internal_k_factor: Float = Field(
+        1.0,
+        gt=0,
+        le=100,
+        description="multiplies every module's internal_k_Pa_s2_m6 (a plain number for an "
+        "[envelope] range over the calibration's uncertainty)",
+    )
+    leak_area_factor: Float = Field(
+        1.0, ge=0, le=100, description="multiplies every module's leak_area_m2 (as above)"
+    )
+    nozzle_cd_factor: Float = Field(
+        1.0, gt=0, le=2, description="multiplies every nozzle's discharge coefficient (as above)"
+    )
 
     def check(self, units: list) -> None:
         """Cross-check against the thrusters: every unit fed once, lists of the right length."""
@@ -1199,11 +1219,15 @@ class Thrusters(Section):
         if self.model == "plenum":
             if a is None:
                 raise _KeyedError("air_system", "required when thrusters.model = 'plenum'")
-            raise _KeyedError(
-                "model",
-                "'plenum' is not yet coupled to the closed-loop kernels (issue 14 phase B); use "
-                "'table': middeck.scenario.build.air_system_params builds the air system",
-            )
+            from ..core.air_system import MAX_CORNER_THRUSTERS
+
+            working = len(self.units) - len(set(self.failed))
+            if working > MAX_CORNER_THRUSTERS:
+                raise _KeyedError(
+                    "model",
+                    f"'plenum' takes at most {MAX_CORNER_THRUSTERS} working thrusters (the "
+                    f"runaway enumerates their valve corners); this design has {working}",
+                )
         return self
 
     @model_validator(mode="after")
@@ -1388,6 +1412,13 @@ class Requirements(Section):
         description="[m/s] speed limit under control (default: the impact-energy speed)",
     )
     hold_rms_error_m: Float = Field(0.005, gt=0, le=1, description="[m] RMS hold error")
+    min_cooling_flow_m3_s: Float | None = Field(
+        None,
+        gt=0,
+        le=100,
+        description="[m^3/s] least fan flow through the electronics of each module, at any valve "
+        "positions (requirement 6; checked with thrusters.model = 'plenum')",
+    )
     min_margin: Float = Field(1.0, gt=0, le=100, description="authority / peak disturbance")
     step_settle_factor: Float = Field(
         1.5, ge=1, le=100, description="design target: step settling within this x bang-bang time"
@@ -1737,6 +1768,16 @@ class Scenario(Section):
                     f"{_vec(w.position_C_m)} m is outside the cabin box {self.cabin.box_text()} "
                     "(cabin.box_min_C_m to cabin.box_max_C_m)",
                 )
+        return self
+
+    @model_validator(mode="after")
+    def _cooling(self):
+        if self.requirements.min_cooling_flow_m3_s is not None and self.thrusters.model != "plenum":
+            raise _KeyedError(
+                "requirements.min_cooling_flow_m3_s",
+                "the cooling flow is an output of the air system: it needs "
+                "thrusters.model = 'plenum' (the force table has no flow)",
+            )
         return self
 
     @model_validator(mode="after")

@@ -114,6 +114,7 @@ class _Cache:
                 "authority": build.axis_authority(s),
                 "runaway": rq.runaway(s),
                 "speed_limit_m_s": rq.speed_limit(s),
+                "air_system": rq.air_system(s),
             }
         return self.static[key]
 

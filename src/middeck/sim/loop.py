@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 
+from ..core.air_system import corner_forces
 from ..core.thruster import ppoly_eval
 from ..engine import closed_loop as cl
 from ..engine.flyer import FAULT_NONE, initial_flyer_state
@@ -18,13 +19,20 @@ def initial_loop_state(act, ctl, rng) -> cl.LoopState:
     """Released at home, at rest; valves at neutral; noise processes drawn stationary."""
     m = act.positions_D.shape[0]
     valve = np.clip(act.neutral + act.calibration, 0.0, act.travel)
-    lag = np.array(
-        [
-            act.gain_a[i] * act.scale * ppoly_eval(act.breaks, act.coef, valve[i])
-            - act.gain_b[i] * act.scale * ppoly_eval(act.breaks, act.coef, act.travel - valve[i])
-            for i in range(m)
-        ]
-    )
+    if act.plenum:
+        valve = np.where(act.failed, act.neutral, valve)  # a failed valve is stuck exactly
+        lag, _ = corner_forces(act.air, act.rho, valve[None, :])
+        lag = lag[0]
+    else:
+        lag = np.array(
+            [
+                act.gain_a[i] * act.scale * ppoly_eval(act.breaks, act.coef, valve[i])
+                - act.gain_b[i]
+                * act.scale
+                * ppoly_eval(act.breaks, act.coef, act.travel - valve[i])
+                for i in range(m)
+            ]
+        )
     if not act.enabled:
         lag[:] = 0.0
     eta = rng.standard_normal((2, m)) if act.noise_on else np.zeros((2, m))
@@ -69,6 +77,7 @@ def run_summary(scenario: Scenario, st, step, ctl, dt, static=None) -> dict:
             "authority": build.axis_authority(scenario),
             "runaway": rq.runaway(scenario),
             "speed_limit_m_s": rq.speed_limit(scenario),
+            "air_system": rq.air_system(scenario),
         }
     auth = static["authority"]
     peak_f = met["peak_dist_force"]
@@ -99,6 +108,8 @@ def run_summary(scenario: Scenario, st, step, ctl, dt, static=None) -> dict:
         "air_field_outside_s": None,
         "air_field_first_outside_s": None,
     }
+    if static.get("air_system") is not None:
+        out["air_system"] = static["air_system"]
     if scenario.disturbances.air_field.enabled:
         first = met["first_outside_field"]
         out["air_field_outside_s"] = float(met["outside_field_steps"] * dt)

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core import requirements as rq
+from ..core.air_system import runaway_corner
 from ..core.allocation import runaway_force
 from ..scenario import build
 from ..scenario.schema import Scenario
@@ -108,10 +109,22 @@ def speed_limit(scenario: Scenario) -> float:
 
 
 def runaway(scenario: Scenario) -> dict:
-    """Runaway safety: every working thruster stuck full on in the worst combination."""
+    """Runaway safety: every working thruster stuck full on in the worst combination.
+
+    Table model: the farthest vertex of the zonotope of the thrusters' bounds. Plenum model: the
+    largest net force over the valve corners (every working valve fully one way, a failed one
+    where it stuck), each corner with its own operating point, by enumeration
+    (:func:`middeck.core.air_system.runaway_corner`); ``worst_valves_m`` gives that corner.
+    """
     _, dirs, _, _ = build.thruster_geometry(scenario)
-    lo, hi = build.thruster_bounds(scenario)
-    f = runaway_force(dirs, hi, lo)
+    extra = {}
+    if scenario.thrusters.model == "plenum":
+        lim = build.plenum_limits(scenario)
+        f, x = runaway_corner(lim["params"], lim["rho"], dirs, lim["fixed"])
+        extra["worst_valves_m"] = x.tolist()
+    else:
+        lo, hi = build.thruster_bounds(scenario)
+        f = runaway_force(dirs, hi, lo)
     req = scenario.requirements
     energy = float(rq.impact_energy(f, req.runaway_distance_m))
     return {
@@ -121,7 +134,56 @@ def runaway(scenario: Scenario) -> dict:
         "limit_J": req.impact_energy_limit_J,
         "distance_m": req.runaway_distance_m,
         "ok": bool(energy <= req.impact_energy_limit_J),
+        **extra,
     }
+
+
+def air_system(scenario: Scenario) -> dict | None:
+    """The air system's outputs a design is judged on (plenum model; None with the table).
+
+    ``min_cooling_flow_m3_s``: the least fan flow through the electronics over the valve box,
+    the smallest over the modules (every working valve at its least open position, where the
+    fans deliver least; :func:`middeck.core.air_system.cooling_floor`), with ``limit_m3_s``
+    (``requirements.min_cooling_flow_m3_s``, None: not checked) and ``ok``; per module the
+    least flow, and with every valve at neutral the flow, plenum pressure and electrical power;
+    the plenum pressure of the allocation's floor state (every valve most open).
+    """
+    if scenario.thrusters.model != "plenum":
+        return None
+    lim = build.plenum_limits(scenario)
+    low, neutral, floor = lim["cooling"], lim["neutral"], lim["floor"]
+    least = float(np.min(low.flow))
+    limit = scenario.requirements.min_cooling_flow_m3_s
+    return {
+        "min_cooling_flow_m3_s": least,
+        "limit_m3_s": limit,
+        "ok": None if limit is None else bool(least >= limit),
+        "module_min_flow_m3_s": low.flow.tolist(),
+        "neutral_flow_m3_s": neutral.flow.tolist(),
+        "neutral_plenum_pressure_Pa": neutral.plenum_pressure.tolist(),
+        "neutral_electrical_power_W": neutral.electrical_power.tolist(),
+        "neutral_air_power_W": neutral.air_power.tolist(),
+        "floor_plenum_pressure_Pa": floor.plenum_pressure.tolist(),
+    }
+
+
+def cooling_check(scenario: Scenario, air: dict | None = None) -> Check | None:
+    """The cooling flow through the electronics against its limit (requirement 6), or None when
+    the scenario does not check it (table model, or no ``requirements.min_cooling_flow_m3_s``)."""
+    air = air_system(scenario) if air is None else air
+    limit = scenario.requirements.min_cooling_flow_m3_s
+    if air is None or limit is None:
+        return None
+    flows = ", ".join(f"{q * 1e3:.3g}" for q in air["module_min_flow_m3_s"])
+    return Check(
+        key="cooling_flow",
+        name="cooling flow through the electronics (least, any valve positions)",
+        value=air["min_cooling_flow_m3_s"],
+        limit=limit,
+        sense=">=",
+        unit="m^3/s",
+        detail=f"per module {flows} L/s with every valve least open",
+    )
 
 
 def bang_bang_time(distance_m: float, authority_N: float, mass_kg: float) -> float:
@@ -216,6 +278,9 @@ def run_checks(scenario: Scenario, hold: dict, step: dict | None = None) -> list
             detail=f"max {hold['max_position_error_m'] * 1e3:.3g} mm",
         )
     )
+    cool = cooling_check(scenario, hold.get("air_system"))
+    if cool is not None:
+        checks.append(cool)
     if step is not None and step.get("step"):
         checks.extend(step_checks(scenario, step))
     return checks
@@ -302,6 +367,11 @@ def batch_checks(ds, base: Scenario) -> dict[str, np.ndarray]:
         )
         <= req.impact_energy_limit_J,
     }
+    limit_q = req.min_cooling_flow_m3_s
+    if limit_q is not None and "min_cooling_flow_m3_s" in ds:
+        met[f"cooling flow >= {limit_q * 1e3:.3g} L/s"] = (
+            np.asarray(ds.min_cooling_flow_m3_s.values) >= limit_q
+        )
     out = {"completed without fault": ok}
     out.update({k: np.asarray(v) & ok for k, v in met.items()})
     return out

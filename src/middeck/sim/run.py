@@ -310,6 +310,18 @@ def summary_variables(scenarios, results, step=None, lead=("run",)) -> dict:
         [s["runaway"]["impact_energy_J"] for s in sums],
         {"units": "J", "long_name": "impact energy with every thruster stuck on (runaway)"},
     )
+    if any("air_system" in s for s in sums):
+        data["min_cooling_flow_m3_s"] = var(
+            (),
+            [
+                s["air_system"]["min_cooling_flow_m3_s"] if "air_system" in s else np.nan
+                for s in sums
+            ],
+            {
+                "units": "m^3/s",
+                "long_name": "least fan flow through the electronics at any valve positions",
+            },
+        )
     data["speed_limit_m_s"] = var(
         (), [s["speed_limit_m_s"] for s in sums], {"units": "m/s", "long_name": "speed limit"}
     )
