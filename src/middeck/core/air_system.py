@@ -426,6 +426,9 @@ def make_params(
 
     law, vp, vb, vc, travel = _valve_arrays(valve)
     m = nz // 2
+    single = np.zeros(m, bool) if single is None else np.asarray(single, dtype=bool)
+    area = area.copy()
+    area[1::2][single] = 0.0  # a single nozzle has no B (the servo and bounds read B's area)
     return AirSystemParams(
         fan_breaks=fan.breaks,
         fan_coef=fan.coef,
@@ -461,7 +464,7 @@ def make_params(
         valve_breaks=vb,
         valve_coef=vc,
         travel=travel,
-        single=np.zeros(m, bool) if single is None else np.asarray(single, dtype=bool),
+        single=single,
     )
 
 
@@ -1014,6 +1017,12 @@ def coupled_authority(p: AirSystemParams, rho, b, directions, fixed=None):
             starts.append(xw)
         if best_x is not None:
             starts.append(best_x[free])
+        # B F(x) - s d lies in the span of [B, d]: impose it on an orthonormal basis of that
+        # span, so that a design with fewer than six thrusters has no redundant constraints
+        u, sv, _ = np.linalg.svd(np.hstack([b, d[:, None]]), full_matrices=False)
+        basis = u[:, : int(np.sum(sv > 1e-12 * sv[0]))].T
+        if basis.shape[0] > nw + 1:
+            starts = []  # more independent constraints than unknowns: keep the guaranteed box
         for x0 in starts:
             z0 = np.concatenate([x0, [0.0]])
             res = minimize(
@@ -1025,9 +1034,11 @@ def coupled_authority(p: AirSystemParams, rho, b, directions, fixed=None):
                 constraints=[
                     {
                         "type": "eq",
-                        "fun": lambda z, d=d: b @ forces_and_jacobian(z[:-1])[0] - z[-1] * d,
-                        "jac": lambda z, d=d: np.hstack(
-                            [b @ forces_and_jacobian(z[:-1])[1], -d[:, None]]
+                        "fun": lambda z, d=d, q=basis: (
+                            q @ (b @ forces_and_jacobian(z[:-1])[0] - z[-1] * d)
+                        ),
+                        "jac": lambda z, d=d, q=basis: (
+                            q @ np.hstack([b @ forces_and_jacobian(z[:-1])[1], -d[:, None]])
                         ),
                     }
                 ],
