@@ -595,7 +595,6 @@ def test_builder_needs_an_air_system():
     "override, key",
     [
         ({"thrusters.model": "plenum", "thrusters.air_system": None}, "thrusters.air_system"),
-        ({"thrusters.model": "plenum"}, "thrusters.model"),
         (
             {"thrusters.air_system.modules[0].units": ["F1", "F9"]},
             "thrusters.air_system.modules[0].units",
@@ -637,12 +636,12 @@ def test_bad_air_system_is_one_keyed_error(dice, override, key):
     assert "\n" not in str(exc.value)
 
 
-def test_check_command_rejects_the_plenum_switch_for_now(capsys):
+def test_check_command_accepts_the_plenum_switch(capsys):
+    # phase B: the closed loop runs the plenum model (tests/test_air_system_loop.py)
     code = main(
         ["check", str(EXAMPLES / "dice-air-system.toml"), "--set", "thrusters.model=plenum"]
     )
-    err = capsys.readouterr().err
-    assert code == 2 and err.count("\n") == 1 and "thrusters.model" in err
+    assert code == 0 and capsys.readouterr().err == ""
 
 
 # --------------------------------------------------------------------------- CLI

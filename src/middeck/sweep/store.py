@@ -17,7 +17,8 @@ is written without touching its neighbours):
   subset key as a boolean (run, member) array (``fans_on`` over ``fan``), anything else as JSON.
 * per-run metrics: ``peak_speed_m_s``, ``rms_position_error_m``, ``max_position_error_m``,
   ``settling_time_s``, ``overshoot_m``, ``saturated_fraction``, ``peak_thrust_N``,
-  ``air_field_outside_s`` (NaN without a field), ``runaway_energy_J``, and (run, axis)
+  ``air_field_outside_s`` (NaN without a field), ``runaway_energy_J``,
+  ``min_cooling_flow_m3_s`` (NaN with the table model), and (run, axis)
   ``margin_force``, ``margin_torque``, ``peak_disturbance_force``, ``peak_disturbance_torque``;
 * the recorded time series, (run, time, axis) or (run, time, thruster).
 
@@ -43,7 +44,7 @@ import numpy as np
 
 from ..sim.run import STATUS_FLAGS, SUMMARY_ATTRS, SUMMARY_SCALARS
 
-SCALARS = (*SUMMARY_SCALARS, "runaway_energy_J")
+SCALARS = (*SUMMARY_SCALARS, "runaway_energy_J", "min_cooling_flow_m3_s")
 VECTORS = ("margin_force", "margin_torque", "peak_disturbance_force", "peak_disturbance_torque")
 
 ATTRS = {
@@ -57,6 +58,11 @@ ATTRS = {
     "runaway_energy_J": {
         "units": "J",
         "long_name": "impact energy with every thruster stuck on (runaway)",
+    },
+    "min_cooling_flow_m3_s": {
+        "units": "m^3/s",
+        "long_name": "least fan flow through the electronics at any valve positions (NaN: the "
+        "table model)",
     },
     "margin_force": {"units": "1", "long_name": "force authority margin per axis"},
     "margin_torque": {"units": "1", "long_name": "torque authority margin per axis"},
@@ -369,6 +375,8 @@ def block_payload(results, spec, numeric: list[str], overrides: list[dict], vers
     for name in SCALARS:
         if name == "runaway_energy_J":
             vals = [r.summary["runaway"]["impact_energy_J"] for r in results]
+        elif name == "min_cooling_flow_m3_s":
+            vals = [(r.summary.get("air_system") or {}).get(name) for r in results]
         else:
             vals = [r.summary[name] for r in results]
         out[name] = np.array([np.nan if v is None else v for v in vals], dtype=float)
