@@ -359,9 +359,19 @@ def test_report_with_the_plenum_model(tmp_path):
     out = tmp_path / "r"
     argv = ["report", str(DICE_AIR), *PLENUM, "--no-envelope", "--quiet", "--out", str(out)]
     argv += ["--set", "simulation.duration_s=60", "--set", "survey.duration_s=60"]
+    argv += ["--set", "requirements.min_cooling_flow_m3_s=0.01"]
     assert main(argv) == 0
     html = (out / "index.html").read_text()
-    assert "plenum" in html
+    # the air-system part: curves at 14.7 and 10.2 psi, model beside table, power and flow
+    assert 'id="air-system"' in html and "plenum model: every nozzle force" in html
+    part = html[html.index('id="air-system-table"') :]
+    part = part[: part.index("</table>")]
+    assert "14.7 psi" in part and "10.2 psi" in part
+    assert 'alt="fan and system curves"' in html and "model and table" in html
+    verdict = json.loads((out / "verdict.json").read_text())
+    cool = [c for c in verdict["nominal"] if c["key"] == "cooling_flow"]
+    assert len(cool) == 1 and cool[0]["ok"] and cool[0]["value"] > 0.01
+    assert "at least 10 L/s" in html
 
 
 def test_sweep_with_the_plenum_model(tmp_path, capsys):

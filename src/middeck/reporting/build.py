@@ -395,6 +395,9 @@ def build_report(
             )
         )
         figs["hold"] = _png(hold_figure(hold_ds, "Six-channel hold under the full environment"))
+        from .air_system import air_system_part
+
+        air_system = air_system_part(scenario, figs, _png)
         progress("figures")
 
         comparison = None
@@ -438,6 +441,7 @@ def build_report(
         comparison=comparison,
         sweep=sweep_part,
         air=air,
+        air_system=air_system,
         version=__version__,
         seed=scenario.simulation.seed,
         created=_dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC"),
