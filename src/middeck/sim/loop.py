@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 
+from ..core.air_system import corner_forces
 from ..core.thruster import ppoly_eval
 from ..core.wheels import initial_management_state
 from ..engine import closed_loop as cl
@@ -20,13 +21,20 @@ def initial_loop_state(act, ctl, rng) -> cl.LoopState:
     wheels (``ctl.wheels``) at their initial speeds, not dumping."""
     m = act.positions_D.shape[0]
     valve = np.clip(act.neutral + act.calibration, 0.0, act.travel)
-    lag = np.array(
-        [
-            act.gain_a[i] * act.scale * ppoly_eval(act.breaks, act.coef, valve[i])
-            - act.gain_b[i] * act.scale * ppoly_eval(act.breaks, act.coef, act.travel - valve[i])
-            for i in range(m)
-        ]
-    )
+    if act.plenum:
+        valve = np.where(act.failed, act.neutral, valve)  # a failed valve is stuck exactly
+        lag, _ = corner_forces(act.air, act.rho, valve[None, :])
+        lag = lag[0]
+    else:
+        lag = np.array(
+            [
+                act.gain_a[i] * act.scale * ppoly_eval(act.breaks, act.coef, valve[i])
+                - act.gain_b[i]
+                * act.scale
+                * ppoly_eval(act.breaks, act.coef, act.travel - valve[i])
+                for i in range(m)
+            ]
+        )
     if not act.enabled:
         lag[:] = 0.0
     eta = rng.standard_normal((2, m)) if act.noise_on else np.zeros((2, m))
@@ -78,6 +86,7 @@ def run_summary(scenario: Scenario, st, step, ctl, dt, static=None) -> dict:
             "authority": build.axis_authority(scenario),
             "runaway": rq.runaway(scenario),
             "speed_limit_m_s": rq.speed_limit(scenario),
+            "air_system": rq.air_system(scenario),
         }
     auth = static["authority"]
     peak_f = met["peak_dist_force"]
@@ -109,6 +118,8 @@ def run_summary(scenario: Scenario, st, step, ctl, dt, static=None) -> dict:
         "air_field_first_outside_s": None,
     }
     out["wheels"] = wheel_summary(scenario, st, ctl) if scenario.wheels.enabled else None
+    if static.get("air_system") is not None:
+        out["air_system"] = static["air_system"]
     if scenario.disturbances.air_field.enabled:
         first = met["first_outside_field"]
         out["air_field_outside_s"] = float(met["outside_field_steps"] * dt)
