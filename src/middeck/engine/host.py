@@ -223,55 +223,72 @@ class HostKernelParams(NamedTuple):
     free_drift: bool  # integrate the rotation (else hold the nominal attitude)
 
 
-@nb.njit(cache=True)
-def _host_rhs(q, w, tau, rho, lit, sun_O, vrel_O, p, out, i):
-    """Host derivatives at one instant; writes the diagnostics into row i of ``out``
-    (a :class:`HostDiagnostics`)."""
-    c = np.cos(p.n * tau)
-    s = np.sin(p.n * tau)
+@nb.njit(cache=True, inline="always")
+def _mat3(m, v):
+    """``m @ v`` for a (3, 3) tuple of tuples m, in :func:`vec.mat`'s order of operations."""
+    return (
+        m[0][0] * v[0] + m[0][1] * v[1] + m[0][2] * v[2],
+        m[1][0] * v[0] + m[1][1] * v[1] + m[1][2] * v[2],
+        m[2][0] * v[0] + m[2][1] * v[1] + m[2][2] * v[2],
+    )
+
+
+@nb.njit(cache=True, inline="always")
+def _host_rhs(
+    q, w, c, s, rho, lit, sun_O, vrel_O, n, pressure, inertia, inv_inertia, r_cp, surf,
+    srp_flat, drag_on, srp_on, gg_on, inertial, free_drift,
+):  # fmt: skip
+    """Host derivatives at one instant, ``c = cos(n tau)``, ``s = sin(n tau)``.
+
+    Returns ``(q_dot, w_dot, diag)`` with ``diag`` the tuple ``(omega_nominal_B, alpha_drag,
+    alpha_srp, alpha_gg, alpha_gyro, nadir_B, force_drag, force_srp, torque_gg, torque_drag,
+    torque_srp)`` of 3-tuples (see :class:`HostDiagnostics`). ``inertia`` and ``inv_inertia``
+    are (3, 3) tuples, ``r_cp`` a 3-tuple, and ``surf`` the (K, 7) array of the surfaces
+    (normal, C_D area, K area, specular, diffuse): one array rather than the parameter bundle,
+    because the compiled kernel counts a reference per array argument and call.
+    """
     nadir_B = vec.qrotate_inv(q, _o_to_i(c, s, (0.0, 0.0, 1.0)))
-    if p.inertial:
+    if inertial:
         w_nom = (0.0, 0.0, 0.0)
     else:
-        w_nom = vec.qrotate_inv(q, (0.0, -p.n, 0.0))
+        w_nom = vec.qrotate_inv(q, (0.0, -n, 0.0))
     f_drag = (0.0, 0.0, 0.0)
-    if p.drag_on:
+    if drag_on:
         speed = vec.norm(vrel_O)
         v_hat = vec.qrotate_inv(q, _o_to_i(c, s, vec.scale(1.0 / speed, vrel_O)))
         area = 0.0
-        nrm = p.normals
-        for k in range(nrm.shape[0]):
-            cosk = nrm[k, 0] * v_hat[0] + nrm[k, 1] * v_hat[1] + nrm[k, 2] * v_hat[2]
+        for k in range(surf.shape[0]):
+            cosk = surf[k, 0] * v_hat[0] + surf[k, 1] * v_hat[1] + surf[k, 2] * v_hat[2]
             if cosk > 0.0:
-                area += p.cd_area[k] * cosk
+                area += surf[k, 3] * cosk
         f_drag = vec.scale(-0.5 * rho * speed * speed * area, v_hat)
     f_srp = (0.0, 0.0, 0.0)
-    if p.srp_on and lit > 0.0:
+    if srp_on and lit > 0.0:
         s_hat = vec.qrotate_inv(q, _o_to_i(c, s, sun_O))
-        for k in range(p.normals.shape[0]):
-            nk = (p.normals[k, 0], p.normals[k, 1], p.normals[k, 2])
+        for k in range(surf.shape[0]):
+            nk = (surf[k, 0], surf[k, 1], surf[k, 2])
             cosk = vec.dot(nk, s_hat)
             if cosk > 0.0:
-                if p.srp_flat:
-                    a = p.k_area[k] * cosk  # k_area holds plain areas in flat-plate mode
-                    f_srp = vec.axpy(-p.pressure * a * (1.0 - p.specular[k]), s_hat, f_srp)
+                if srp_flat:
+                    a = surf[k, 4] * cosk  # the K area holds plain areas in flat-plate mode
+                    f_srp = vec.axpy(-pressure * a * (1.0 - surf[k, 5]), s_hat, f_srp)
                     f_srp = vec.axpy(
-                        -p.pressure * a * 2.0 * (p.specular[k] * cosk + p.diffuse[k] / 3.0),
+                        -pressure * a * 2.0 * (surf[k, 5] * cosk + surf[k, 6] / 3.0),
                         nk,
                         f_srp,
                     )
                 else:
-                    f_srp = vec.axpy(-p.pressure * p.k_area[k] * cosk, s_hat, f_srp)
-    t_drag = vec.cross(p.r_cp, f_drag)
-    t_srp = vec.cross(p.r_cp, f_srp)
+                    f_srp = vec.axpy(-pressure * surf[k, 4] * cosk, s_hat, f_srp)
+    t_drag = vec.cross(r_cp, f_drag)
+    t_srp = vec.cross(r_cp, f_srp)
     t_gg = (0.0, 0.0, 0.0)
-    if p.gg_on:
-        t_gg = vec.scale(3.0 * p.n * p.n, vec.cross(nadir_B, vec.mat(p.inertia, nadir_B)))
-    a_drag = vec.mat(p.inv_inertia, t_drag)
-    a_srp = vec.mat(p.inv_inertia, t_srp)
-    a_gg = vec.mat(p.inv_inertia, t_gg)
-    a_gyro = vec.scale(-1.0, vec.mat(p.inv_inertia, vec.cross(w, vec.mat(p.inertia, w))))
-    if p.free_drift:
+    if gg_on:
+        t_gg = vec.scale(3.0 * n * n, vec.cross(nadir_B, _mat3(inertia, nadir_B)))
+    a_drag = _mat3(inv_inertia, t_drag)
+    a_srp = _mat3(inv_inertia, t_srp)
+    a_gg = _mat3(inv_inertia, t_gg)
+    a_gyro = vec.scale(-1.0, _mat3(inv_inertia, vec.cross(w, _mat3(inertia, w))))
+    if free_drift:
         w_dot = vec.add(vec.add(a_drag, a_srp), vec.add(a_gg, a_gyro))
     else:
         w_dot = (0.0, 0.0, 0.0)
@@ -279,21 +296,16 @@ def _host_rhs(q, w, tau, rho, lit, sun_O, vrel_O, p, out, i):
         a_srp = (0.0, 0.0, 0.0)
         a_gg = (0.0, 0.0, 0.0)
         a_gyro = (0.0, 0.0, 0.0)
-    vec.store(out.omega_B[i], w)
-    vec.store(out.omega_nominal_B[i], w_nom)
-    vec.store(out.alpha_drag[i], a_drag)
-    vec.store(out.alpha_srp[i], a_srp)
-    vec.store(out.alpha_gg[i], a_gg)
-    vec.store(out.alpha_gyro[i], a_gyro)
-    vec.store(out.nadir_B[i], nadir_B)
-    vec.store(out.a_drag[i], vec.scale(1.0 / p.mass, f_drag))
-    vec.store(out.a_srp[i], vec.scale(1.0 / p.mass, f_srp))
-    vec.store(out.force_drag[i], f_drag)
-    vec.store(out.force_srp[i], f_srp)
-    vec.store(out.torque_gg[i], t_gg)
-    vec.store(out.torque_drag[i], t_drag)
-    vec.store(out.torque_srp[i], t_srp)
-    return vec.qdot(q, w), w_dot
+    diag = (w_nom, a_drag, a_srp, a_gg, a_gyro, nadir_B, f_drag, f_srp, t_gg, t_drag, t_srp)
+    return vec.qdot(q, w), w_dot, diag
+
+
+@nb.njit(cache=True, inline="always")
+def _store_row(arr, i, v):
+    """``arr[i, :3] = v`` element by element (no row view, so no reference count)."""
+    arr[i, 0] = v[0]
+    arr[i, 1] = v[1]
+    arr[i, 2] = v[2]
 
 
 @nb.njit(cache=True, inline="always")
@@ -308,37 +320,110 @@ def _env(rho, lit, sun_O, vrel_O, j):
 
 
 @nb.njit(cache=True)
-def host_kernel(state, m0, n_steps, h, rho, lit, sun_O, vrel_O, p, diag, scratch, quat):
+def host_kernel(state, m0, n_steps, h, rho, lit, sun_O, vrel_O, p, diag, quat):
     """Advance the host ``n_steps`` RK4 steps of size h from grid index m0.
 
     ``rho``, ``lit``, ``sun_O`` and ``vrel_O`` are tabulated at ``tau = (2 m0 + i) h / 2`` for
     ``i = 0 .. 2 n_steps``. ``p`` is a :class:`HostKernelParams`. ``diag`` (a
     :class:`HostDiagnostics` of n_steps + 1 rows) and ``quat`` (n_steps + 1, 4) receive the
-    diagnostics and attitude at ``tau = (m0 + i) h``; ``scratch`` (one row) takes the RK4 stages'
-    diagnostics. ``state`` (7,) is updated in place.
+    diagnostics and attitude at ``tau = (m0 + i) h``. ``state`` (7,) is updated in place.
+
+    ``cos(n tau)`` and ``sin(n tau)`` are evaluated once per distinct instant (the two
+    mid-step stages share theirs), and the stages' diagnostics are not stored.
     """
+    # the parameters and outputs the loop uses, bound once (no tuple passed per call)
+    n, pressure, mass = p.n, p.pressure, p.mass
+    mi, mv = p.inertia, p.inv_inertia
+    inertia = (
+        (mi[0, 0], mi[0, 1], mi[0, 2]),
+        (mi[1, 0], mi[1, 1], mi[1, 2]),
+        (mi[2, 0], mi[2, 1], mi[2, 2]),
+    )
+    inv_inertia = (
+        (mv[0, 0], mv[0, 1], mv[0, 2]),
+        (mv[1, 0], mv[1, 1], mv[1, 2]),
+        (mv[2, 0], mv[2, 1], mv[2, 2]),
+    )
+    r_cp = (p.r_cp[0], p.r_cp[1], p.r_cp[2])
+    surf = np.empty((p.normals.shape[0], 7))
+    for k in range(surf.shape[0]):
+        for c in range(3):
+            surf[k, c] = p.normals[k, c]
+        surf[k, 3] = p.cd_area[k]
+        surf[k, 4] = p.k_area[k]
+        surf[k, 5] = p.specular[k]
+        surf[k, 6] = p.diffuse[k]
+    srp_flat, drag_on, srp_on, gg_on = p.srp_flat, p.drag_on, p.srp_on, p.gg_on
+    inertial, free_drift = p.inertial, p.free_drift
+    d_omega, d_nom, d_adrag, d_asrp = (
+        diag.omega_B,
+        diag.omega_nominal_B,
+        diag.alpha_drag,
+        diag.alpha_srp,
+    )
+    d_agg, d_agyro, d_nadir = diag.alpha_gg, diag.alpha_gyro, diag.nadir_B
+    d_acc_drag, d_acc_srp, d_fdrag, d_fsrp = (
+        diag.a_drag,
+        diag.a_srp,
+        diag.force_drag,
+        diag.force_srp,
+    )
+    d_tgg, d_tdrag, d_tsrp = diag.torque_gg, diag.torque_drag, diag.torque_srp
     q = (state[0], state[1], state[2], state[3])
     w = (state[4], state[5], state[6])
     for i in range(n_steps + 1):
         tau = (m0 + i) * h
         j = 2 * i
         r1, l1, s1, v1 = _env(rho, lit, sun_O, vrel_O, j)
-        k1q, k1w = _host_rhs(q, w, tau, r1, l1, s1, v1, p, diag, i)
+        c1 = np.cos(n * tau)
+        sn1 = np.sin(n * tau)
+        k1q, k1w, dg = _host_rhs(
+            q, w, c1, sn1, r1, l1, s1, v1, n, pressure, inertia, inv_inertia, r_cp, surf,
+            srp_flat, drag_on, srp_on, gg_on, inertial, free_drift,
+        )  # fmt: skip
+        w_nom, a_drag, a_srp, a_gg, a_gyro, nadir_B, f_drag, f_srp, t_gg, t_drag, t_srp = dg
+        _store_row(d_omega, i, w)
+        _store_row(d_nom, i, w_nom)
+        _store_row(d_adrag, i, a_drag)
+        _store_row(d_asrp, i, a_srp)
+        _store_row(d_agg, i, a_gg)
+        _store_row(d_agyro, i, a_gyro)
+        _store_row(d_nadir, i, nadir_B)
+        _store_row(d_acc_drag, i, vec.scale(1.0 / mass, f_drag))
+        _store_row(d_acc_srp, i, vec.scale(1.0 / mass, f_srp))
+        _store_row(d_fdrag, i, f_drag)
+        _store_row(d_fsrp, i, f_srp)
+        _store_row(d_tgg, i, t_gg)
+        _store_row(d_tdrag, i, t_drag)
+        _store_row(d_tsrp, i, t_srp)
         for c in range(4):
             quat[i, c] = q[c]
         if i == n_steps:
             break
         rm, lm, sm, vm = _env(rho, lit, sun_O, vrel_O, j + 1)
+        cm = np.cos(n * (tau + 0.5 * h))
+        snm = np.sin(n * (tau + 0.5 * h))
         q2 = vec.qaxpy(0.5 * h, k1q, q)
         w2 = vec.axpy(0.5 * h, k1w, w)
-        k2q, k2w = _host_rhs(q2, w2, tau + 0.5 * h, rm, lm, sm, vm, p, scratch, 0)
+        k2q, k2w, _ = _host_rhs(
+            q2, w2, cm, snm, rm, lm, sm, vm, n, pressure, inertia, inv_inertia, r_cp, surf,
+            srp_flat, drag_on, srp_on, gg_on, inertial, free_drift,
+        )  # fmt: skip
         q3 = vec.qaxpy(0.5 * h, k2q, q)
         w3 = vec.axpy(0.5 * h, k2w, w)
-        k3q, k3w = _host_rhs(q3, w3, tau + 0.5 * h, rm, lm, sm, vm, p, scratch, 0)
+        k3q, k3w, _ = _host_rhs(
+            q3, w3, cm, snm, rm, lm, sm, vm, n, pressure, inertia, inv_inertia, r_cp, surf,
+            srp_flat, drag_on, srp_on, gg_on, inertial, free_drift,
+        )  # fmt: skip
         re, le, se, ve = _env(rho, lit, sun_O, vrel_O, j + 2)
+        ce = np.cos(n * (tau + h))
+        sne = np.sin(n * (tau + h))
         q4 = vec.qaxpy(h, k3q, q)
         w4 = vec.axpy(h, k3w, w)
-        k4q, k4w = _host_rhs(q4, w4, tau + h, re, le, se, ve, p, scratch, 0)
+        k4q, k4w, _ = _host_rhs(
+            q4, w4, ce, sne, re, le, se, ve, n, pressure, inertia, inv_inertia, r_cp, surf,
+            srp_flat, drag_on, srp_on, gg_on, inertial, free_drift,
+        )  # fmt: skip
         q = vec.qnormalize(
             vec.qaxpy(
                 h / 6.0,
@@ -430,7 +515,6 @@ def propagate_host(
         np.ascontiguousarray(vrel_O),
         params,
         diag,
-        allocate_diagnostics(1),
         quat,
     )
     t_half = (m0 + np.arange(n_half + 1)) * h

@@ -12,7 +12,6 @@ it finishes. Only the variables named in ``record`` are kept, every ``record_eve
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 
@@ -22,11 +21,11 @@ from ..core import sources as src
 from ..core.rotations import rotvec_from_quat
 from ..engine import closed_loop as cl
 from ..engine.flyer import FAULT_NONE
-from ..engine.host import propagate_host
-from ..scenario import build
 from ..scenario.schema import Scenario
-from . import requirements as rq
 from .loop import initial_loop_state, run_summary
+from .setup_cache import SetupCache as _Cache
+from .setup_cache import clear_caches  # noqa: F401  (re-exported)
+from .setup_cache import host_series as _host_series
 from .survey import fault_message
 
 RECORDABLE = (
@@ -80,44 +79,6 @@ def check_recordable(names: Sequence[str]) -> list[str]:
     return list(names)
 
 
-class _Cache:
-    """Per-batch caches of the expensive, seed-independent pieces of a run's set-up."""
-
-    def __init__(self):
-        self.loop = {}
-        self.static = {}
-
-    def loop_params(self, s: Scenario, step):
-        d = s.to_dict()
-        key = json.dumps(
-            [
-                {
-                    k: d[k]
-                    for k in ("thrusters", "allocation", "control", "sensor", "freeflyer", "cabin")
-                },
-                d["simulation"]["dt_s"],
-                step,
-            ],
-            sort_keys=True,
-        )
-        if key not in self.loop:
-            self.loop[key] = build.loop_params(s, step)
-        return self.loop[key]
-
-    def static_summary(self, s: Scenario) -> dict:
-        d = s.to_dict()
-        key = json.dumps(
-            [d["thrusters"], d["cabin"], d["freeflyer"], d["requirements"]], sort_keys=True
-        )
-        if key not in self.static:
-            self.static[key] = {
-                "authority": build.axis_authority(s),
-                "runaway": rq.runaway(s),
-                "speed_limit_m_s": rq.speed_limit(s),
-            }
-        return self.static[key]
-
-
 def _common_clock(specs: Sequence[RunSpec]) -> tuple[float, int, int]:
     sims = {(r.scenario.simulation.dt_s, r.scenario.simulation.steps) for r in specs}
     if len(sims) != 1:
@@ -162,16 +123,15 @@ def _run_block(block, start, dt, steps, record, every, chunk_steps, cache):
     hosts = {}
     for spec in block:
         s = spec.scenario
-        cfg = build.host_config(s)
-        key = cfg.key()
-        hosts.setdefault(key, {"config": cfg, "state": None, "runs": []})
+        cfg, key = cache.host_config(s)
+        hosts.setdefault(key, {"config": cfg, "key": key, "state": None, "runs": []})
         act, ctl, names = cache.loop_params(s, spec.step)
         rng = np.random.default_rng(spec.seed)
         st = initial_loop_state(act, ctl, rng)
         runs.append(
             {
                 "spec": spec,
-                "params": build.flyer_params(s, s.simulation.steps * s.simulation.dt_s),
+                "params": cache.flyer_params(s),
                 "act": act,
                 "ctl": ctl,
                 "names": names,
@@ -195,8 +155,8 @@ def _run_block(block, start, dt, steps, record, every, chunk_steps, cache):
         rows = max(0, last - first + 1)
         rec = cl.allocate_loop_records(max(rows, 1), m) if want_records else None
         for host in hosts.values():
-            hs, host["state"] = propagate_host(
-                host["config"], n, dt, start_step=k0, state=host["state"]
+            hs, host["state"] = _host_series(
+                host["config"], host["key"], n, dt, k0, host["state"], k0 == 0 and final
             )
             for i in host["runs"]:
                 r = runs[i]
@@ -260,7 +220,14 @@ def _collect(r, rec, rows, first, n_rec, record):
         else:
             quantity, source = src.split_variable(name)
             arr = rec.src_force if quantity == "force" else rec.src_torque
-            block = arr[:rows].sum(axis=1) if source == "total" else arr[:rows, src.INDEX[source]]
+            if source == "total":
+                # the sources added in registry order: numpy's own order for sum(axis=1), and
+                # bit-identical to it, without its slow strided reduction
+                block = arr[:rows, 0].copy()
+                for k in range(1, arr.shape[1]):
+                    block += arr[:rows, k]
+            else:
+                block = arr[:rows, src.INDEX[source]]
         out[first : first + rows] = block
 
 

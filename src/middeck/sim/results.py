@@ -43,12 +43,27 @@ def coords(t, thrusters=None, runs: int | None = None) -> dict:
     return out
 
 
+_TOML: dict[str, str] = {}
+
+
+def scenario_toml(scenario) -> str:
+    """``scenario.to_toml()``, kept for the last few scenarios (the TOML writer is slow, and a
+    session tends to repeat its scenario)."""
+    key = scenario.model_dump_json()
+    text = _TOML.get(key)
+    if text is None:
+        if len(_TOML) >= 16:
+            _TOML.pop(next(iter(_TOML)))
+        text = _TOML[key] = scenario.to_toml()
+    return text
+
+
 def provenance(scenario, **extra) -> dict:
     """Dataset attributes that record where a result came from."""
     attrs = {
         "middeck_version": __version__,
         "scenario_name": scenario.name,
-        "scenario_toml": scenario.to_toml(),
+        "scenario_toml": scenario_toml(scenario),
         "created_utc": _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
         "Conventions": CONVENTIONS,
         "title": f"middeck {extra.get('kind', 'result')} of {scenario.name}",

@@ -1,0 +1,86 @@
+"""The set-up values kept between calls: a cache hit gives the same bits as a cold run, and a
+changed scenario (or a rewritten air-field file) is never served a stale value."""
+
+import json
+import os
+
+import numpy as np
+import pytest
+
+import middeck
+from middeck.sim import setup_cache as sc
+from middeck.sim.batch import clear_caches
+from middeck.sim.run import simulate
+
+NAMES = ("position", "attitude", "thrust", "force_total", "torque_drag")
+
+
+@pytest.fixture(scope="module")
+def short():
+    return middeck.preset("dice-shuttle-1997", {"simulation.duration_s": 20.0})
+
+
+def _values(ds):
+    return {k: ds[k].values.copy() for k in NAMES}, json.loads(ds.attrs["summary_json"])
+
+
+def _assert_same(a, b):
+    for k in NAMES:
+        np.testing.assert_array_equal(a[0][k], b[0][k], err_msg=k)
+    assert a[1] == b[1]
+
+
+def test_a_cache_hit_equals_a_cold_run(short):
+    clear_caches()
+    cold = _values(simulate(short))
+    assert len(sc._HOST.data) == 1 and len(sc._LOOP.data) == 1
+    hit = simulate(short)
+    # the user changes the first result in place: the kept values are not its arrays
+    for k in NAMES:
+        hit[k].values[...] = 0.0
+    _assert_same(cold, _values(simulate(short)))
+
+
+@pytest.mark.parametrize(
+    "override",
+    [
+        {"orbit.altitude_km": 300.0},  # the host
+        {"freeflyer.mass_kg": 5.0},  # the free-flyer and the loop
+        {"thrusters.lag_time_constant_s": 0.02},  # the loop
+        {"disturbances.air_jets.fans_on": ["F5", "A5"]},  # the free-flyer only
+        {"simulation.seed": 5},  # the noise: everything else is shared
+    ],
+)
+def test_a_changed_scenario_is_not_served_a_stale_value(short, override):
+    simulate(short)  # fills the caches with the base scenario's values
+    changed = short.with_overrides(override)
+    warm = _values(simulate(changed))
+    clear_caches()
+    _assert_same(warm, _values(simulate(changed)))
+    assert not np.array_equal(warm[0]["position"], _values(simulate(short))[0]["position"])
+
+
+def test_the_key_ignores_name_and_seed_and_sees_a_rewritten_air_field(short, tmp_path):
+    other = short.with_overrides({"name": "another", "simulation.seed": 9})
+    assert sc.setup_key(other) == sc.setup_key(short)
+    assert sc.setup_key(short.with_overrides({"simulation.dt_s": 0.05})) != sc.setup_key(short)
+    path = tmp_path / "field.nc"
+    path.write_bytes(b"x" * 10)
+    s = short.with_overrides(
+        {"disturbances.air_field.enabled": True, "disturbances.air_field.file": str(path)}
+    )
+    before = sc.setup_key(s)
+    path.write_bytes(b"y" * 20)
+    os.utime(path, ns=(1, 1))
+    assert sc.setup_key(s) != before
+
+
+def test_the_memos_are_bounded():
+    memo = sc._Memo(3)
+    made = []
+    for k in range(5):
+        assert memo.get(k, lambda k=k: made.append(k) or k * k) == k * k
+    assert list(memo.data) == [2, 3, 4] and made == [0, 1, 2, 3, 4]
+    assert memo.get(3, lambda: pytest.fail("remade")) == 9  # a hit moves it to the end
+    assert list(memo.data) == [2, 4, 3]
+    assert sc._HOST.size * sc.HOST_MEMO_MAX_STEPS * 912 <= 100e6  # host series: <= 100 MB
