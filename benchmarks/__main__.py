@@ -61,13 +61,15 @@ def judge(name: str, r: dict) -> tuple[bool | None, str]:
         ok = bool(r.get("agree")) and (r.get("ratio") or 0) > 1.0
         return ok, f"B1: {r.get('ratio', 0):.1f}x Basilisk's speed, agree {r.get('agree')}"
     if name == "B2":
-        wall, target = _get(r, "step", "wall_s"), r.get("target_s")
+        # the first call for a scenario (set-up caches cold); older results have the repeat only
+        first, repeat = _get(r, "step", "first_wall_s"), _get(r, "step", "wall_s")
+        wall, target = (first if first is not None else repeat), r.get("target_s")
         if wall is None or target is None:
             return None, "B2: not judged (no timing)"
-        return (
-            wall < target,
-            f"B2: {wall * 1e3:.0f} ms per 420 s run (target < {target * 1e3:g} ms)",
-        )
+        text = f"B2: {wall * 1e3:.0f} ms per 420 s run"
+        if first is not None and repeat is not None:
+            text += f" (first call; {repeat * 1e3:.0f} ms repeated)"
+        return wall < target, f"{text} (target < {target * 1e3:g} ms)"
     if name == "B3":
         us = _get(r, "step", "two_workers_us_per_run_step")
         target = r.get("target_us_per_run_step")

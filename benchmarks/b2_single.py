@@ -1,11 +1,15 @@
 """B2: one closed-loop run of the full dice-shuttle-1997 preset, 420 s at dt = 0.1 s.
 
-Everything is on: all disturbances, six thrusters with noise, the controller. Timed twice: the
-whole ``middeck.simulate`` call (set-up, host propagation, the kernel and the Dataset), and the
-compiled kernel alone. Both jet evaluation modes are reported: once per step with extrapolation
-(the default, ``simulation.jet_update = "step"``) and at every RK4 stage (``"stage"``). The
-``iss-freeflyer`` preset (12 single nozzles, redistributing allocation with its least-squares
-fallback, NRLMSIS) is timed the same way, with its default jet mode.
+Everything is on: all disturbances, six thrusters with noise, the controller. Timed: the whole
+``middeck.simulate`` call (set-up, host propagation, the kernel and the Dataset), and the
+compiled kernel alone. ``simulate`` keeps a scenario's seed-independent set-up (and a short
+run's host propagation) between calls, so the whole call is timed twice: the first call for a
+scenario (``first_wall_s``, the caches cleared before each repeat), which the target judges,
+and a repeat call (``wall_s``: another seed or step of a scenario already run). Both jet
+evaluation modes are reported: once per step with extrapolation (the default,
+``simulation.jet_update = "step"``) and at every RK4 stage (``"stage"``). The ``iss-freeflyer``
+preset (12 single nozzles, redistributing allocation with its least-squares fallback, NRLMSIS)
+is timed the same way, with its default jet mode.
 """
 
 from __future__ import annotations
@@ -20,6 +24,8 @@ def run(repeats: int = 5) -> dict:
     from middeck.engine import closed_loop as cl
     from middeck.engine.host import propagate_host
     from middeck.scenario import build
+    from middeck.sim import results
+    from middeck.sim.batch import clear_caches
     from middeck.sim.run import initial_loop_state
 
     out = {"target_s": 0.03, "target_iss_over_dice": 2.0}
@@ -32,6 +38,13 @@ def run(repeats: int = 5) -> dict:
         s = middeck.preset(preset, {"simulation.jet_update": jets})
         steps = s.simulation.steps
         wall, _ = median_time(lambda s=s: middeck.simulate(s), repeats)
+
+        def first(s=s):
+            clear_caches()
+            results.clear_toml_cache()
+            middeck.simulate(s)
+
+        first_wall, _ = median_time(first, repeats)
         hs, _ = propagate_host(build.host_config(s), steps, s.simulation.dt_s)
         p = build.flyer_params(s)
         act, ctl, names = build.loop_params(s)
@@ -45,6 +58,7 @@ def run(repeats: int = 5) -> dict:
         k, _ = median_time(kernel, repeats)
         out[mode] = {
             "wall_s": wall,
+            "first_wall_s": first_wall,
             "us_per_step": wall / steps * 1e6,
             "kernel_s": k,
             "kernel_us_per_step": k / steps * 1e6,
@@ -59,8 +73,8 @@ def run(repeats: int = 5) -> dict:
     ):
         r = out[mode]
         print(
-            f"    {label}  simulate() {r['wall_s'] * 1e3:7.1f} ms "
-            f"({r['us_per_step']:6.1f} us/step, {r['real_time_factor']:6.0f}x real time); "
+            f"    {label}  simulate() first {r['first_wall_s'] * 1e3:6.1f} ms, "
+            f"repeat {r['wall_s'] * 1e3:6.1f} ms ({r['real_time_factor']:6.0f}x real time); "
             f"kernel {r['kernel_us_per_step']:6.1f} us/step   target < 30 ms"
         )
     out["iss_over_dice_kernel"] = out["iss"]["kernel_s"] / out["step"]["kernel_s"]

@@ -207,7 +207,11 @@ def _collect(r, rec, rows, first, n_rec, record):
     for name in record:
         if r["out"][name] is None:
             shape = record_shape(name, m)
-            r["out"][name] = np.full((n_rec,) + shape, np.nan)
+            # NaN where a later chunk or a failure leaves rows unwritten; one chunk writes all
+            whole = first == 0 and rows == n_rec
+            r["out"][name] = (
+                np.empty((n_rec,) + shape) if whole else np.full((n_rec,) + shape, np.nan)
+            )
         out = r["out"][name]
         if name == "attitude":
             q = rec.quat_DC[:rows]

@@ -58,6 +58,11 @@ def scenario_toml(scenario) -> str:
     return text
 
 
+def clear_toml_cache() -> None:
+    """Forget the TOML texts kept by :func:`scenario_toml`."""
+    _TOML.clear()
+
+
 def provenance(scenario, **extra) -> dict:
     """Dataset attributes that record where a result came from."""
     attrs = {
