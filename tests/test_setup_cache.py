@@ -3,6 +3,7 @@ changed scenario (or a rewritten air-field file) is never served a stale value."
 
 import json
 import os
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,6 +13,7 @@ from middeck.sim import setup_cache as sc
 from middeck.sim.batch import clear_caches
 from middeck.sim.run import simulate
 
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 NAMES = ("position", "attitude", "thrust", "force_total", "torque_drag")
 
 
@@ -39,6 +41,24 @@ def test_a_cache_hit_equals_a_cold_run(short):
     for k in NAMES:
         hit[k].values[...] = 0.0
     _assert_same(cold, _values(simulate(short)))
+
+
+@pytest.mark.parametrize("example", ["dice-wheels.toml", "dice-air-system.toml"])
+def test_a_cache_hit_equals_a_cold_run_with_wheels_and_the_plenum_model(example):
+    """The wheels' and the air system's parameters are kept too; a changed wheel or fan value
+    is not served the kept ones."""
+    s = middeck.load_scenario(EXAMPLES / example).with_overrides({"simulation.duration_s": 10.0})
+    clear_caches()
+    cold = _values(simulate(s))
+    _assert_same(cold, _values(simulate(s)))
+    if s.wheels.enabled:
+        changed = s.with_overrides({"wheels.management.gain_per_s": 0.5})
+    else:
+        changed = s.with_overrides({"cabin.pressure_psi": 10.2})
+    warm = _values(simulate(changed))
+    clear_caches()
+    _assert_same(warm, _values(simulate(changed)))
+    assert warm[1] != cold[1]
 
 
 @pytest.mark.parametrize(
