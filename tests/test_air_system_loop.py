@@ -248,6 +248,30 @@ def test_coupled_authority_closed_form_two_opposed_single_nozzles():
     assert hi[0] < 0.9 * thrust  # both open share the fan: the box under-promises
 
 
+def test_guaranteed_box_is_met_at_the_floor_state_when_the_valve_never_opens_fully():
+    # a table valve law with a(0) = 0.8: nozzle A is never fully open, so the box's upper end
+    # is c_A a(0) - c_B a(travel) at the floor state, and the floor state's own forces give it
+    p0, q0, cd, area, travel = 40.0, 0.03, 0.8, 1.2e-3, 0.05
+    fan = air.FanCurve.table([0.0, q0], [p0, 0.0])
+    p = air.make_params(
+        fan,
+        nozzle_cd=[cd] * 4,
+        nozzle_area=[area] * 4,
+        valve=("table", [0.0, travel], [0.8, 0.0]),
+        single=[True, True],
+    )
+    lo, hi, op, x = air.guaranteed_bounds(p, RHO)
+    at_floor = air.thruster_forces(x, RHO, p)
+    assert_allclose(hi, at_floor, rtol=1e-12)  # N: the corner is attained, not promised
+    assert_allclose(lo, 0.0, atol=0.0)  # single nozzles push one way
+    b = np.zeros((6, 2))
+    b[0, 0], b[0, 1] = 1.0, -1.0
+    s, xs = air.coupled_authority(p, RHO, b, [[1, 0, 0, 0, 0, 0], [-1, 0, 0, 0, 0, 0]])
+    # the reported authority is given by its valve positions (the numpy model at them)
+    f = air.thruster_forces(np.asarray(xs[0]), RHO, p)
+    assert_allclose(f[0] - f[1], s[0], rtol=1e-6)
+
+
 # --------------------------------------------------------------------------- runaway
 def test_runaway_over_valve_corners_brute_force_and_bracket(plenum):
     # every valve fully one way, each corner with its own operating point: the compiled
@@ -351,8 +375,11 @@ def test_verify_with_the_plenum_model_ranges_over_the_air_system(tmp_path, capsy
     assert main(argv) in (0, 1)
     d = json.loads((out / "verify.json").read_text())
     q = next(r for r in d["requirements"] if r["key"] == "margin_force_x")
-    assert q["value"] <= q["nominal"] * (1 + 1e-12)
-    assert any("internal_k_factor" in k for k in q["point"])
+    # more loss inside the bus leaves the plenum less pressure, so less authority: the worst
+    # point lies towards the high end of the resistance, strictly below the nominal margin
+    k = next(v for key, v in q["point"].items() if "internal_k_factor" in key)
+    assert k > 1.0, q["point"]
+    assert q["value"] < q["nominal"] * (1 - 1e-3), q
 
 
 def test_report_with_the_plenum_model(tmp_path):

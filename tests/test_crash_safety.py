@@ -24,7 +24,15 @@ pytestmark = pytest.mark.slow
 QUICK = {
     "run": ["--duration", "30"],
     "survey": ["--duration", "30"],
-    "report": ["--set", "simulation.duration_s=30", "--set", "survey.duration_s=30", "--quiet"],
+    # (no envelope: the folder's safety does not depend on what the report computes)
+    "report": [
+        "--no-envelope",
+        "--set",
+        "simulation.duration_s=30",
+        "--set",
+        "survey.duration_s=30",
+    ]
+    + ["--quiet"],
 }
 
 

@@ -9,6 +9,8 @@ import numpy as np
 import pytest
 
 import middeck
+from middeck.engine.host import propagate_host
+from middeck.scenario import build
 from middeck.sim import setup_cache as sc
 from middeck.sim.batch import clear_caches
 from middeck.sim.run import simulate
@@ -41,6 +43,10 @@ def test_a_cache_hit_equals_a_cold_run(short):
     for k in NAMES:
         hit[k].values[...] = 0.0
     _assert_same(cold, _values(simulate(short)))
+    # clear_caches leaves nothing warm for a cold timing, the builder's authorities included
+    assert build._AUTHORITY_CACHE
+    clear_caches()
+    assert not build._AUTHORITY_CACHE and not sc._LOOP.data and not sc._HOST.data
 
 
 @pytest.mark.parametrize("example", ["dice-wheels.toml", "dice-air-system.toml"])
@@ -103,4 +109,19 @@ def test_the_memos_are_bounded():
     assert list(memo.data) == [2, 3, 4] and made == [0, 1, 2, 3, 4]
     assert memo.get(3, lambda: pytest.fail("remade")) == 9  # a hit moves it to the end
     assert list(memo.data) == [2, 4, 3]
-    assert sc._HOST.size * sc.HOST_MEMO_MAX_STEPS * 912 <= 100e6  # host series: <= 100 MB
+
+
+def _nbytes(x) -> int:
+    if isinstance(x, np.ndarray):
+        return x.nbytes
+    return sum(_nbytes(y) for y in x) if isinstance(x, tuple) else 0
+
+
+def test_the_kept_host_series_stay_under_100_mb(short):
+    # measured on real propagations: the bytes per step of the host series, differenced
+    cfg = build.host_config(short)
+    a = _nbytes(propagate_host(cfg, 200, 0.1)[0])
+    b = _nbytes(propagate_host(cfg, 400, 0.1)[0])
+    per_step = (b - a) / 200
+    assert per_step > 0
+    assert sc._HOST.size * (sc.HOST_MEMO_MAX_STEPS * per_step + a) <= 100e6  # bytes

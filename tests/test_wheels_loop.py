@@ -423,3 +423,70 @@ def test_report_has_the_wheel_section(tmp_path):
     assert 'id="wheel-table"' in html and 'id="dumping-margin"' in html
     assert 'alt="reaction wheels over the hold"' in html
     assert "time to dump a full wheel" in html
+
+
+def test_a_sweep_carries_the_wheel_requirements(tmp_path, capsys):
+    """A sweep's store holds each run's wheel values, and its verdict fails the run whose wheel
+    saturates (management off) and passes the one that dumps."""
+    sweep = tmp_path / "wheels-sweep.toml"
+    sweep.write_text(
+        f"base = {json.dumps(str(EXAMPLE))}\nruns = 1\nblock_size = 1\n"
+        '[set]\n"simulation.duration_s" = 80.0\n'
+        '[grid]\n"wheels.management.form" = ["off", "proportional"]\n'
+    )
+    out = tmp_path / "w.zarr"
+    code, _, err = _run(capsys, "sweep", sweep, "--out", out, "--quiet", "--workers", "1")
+    assert code == 0, err
+    ds = xr.open_zarr(out, consolidated=False)
+    frac = ds.wheel_peak_speed_fraction.values
+    assert frac[0] > 1.0 - 1e-9 and frac[1] < 0.9  # saturated (at the limit) / within it
+    assert ds.dumping_margin.dims == ("run", "axis")
+    assert not np.isnan(ds.dumping_margin.values).any()  # inf where no dumping is needed
+    from middeck.sim.requirements import batch_checks
+
+    met = batch_checks(ds, load_scenario(EXAMPLE))
+    assert list(met["wheel speed within its limit"]) == [False, True]
+    code, text, _ = _run(capsys, "sweep", "--summary", out)
+    assert code == 0 and "wheel speed within its limit" in text
+
+
+def test_wheels_in_a_turning_cabin_conserve_the_inertial_momentum():
+    # Invariant in a cabin that turns: the host holds LVLH ideally at n = 3e-3 rad/s (C turns
+    # about a fixed axis at omega_CI, constant in C), no thrusters, no torque on the flyer about
+    # its CM. H_I = R_IC(t) R_CD (I (omega_DC + R_DC omega_CI) + h) is constant, R_IC(t) the
+    # rotation by omega_CI t. Exercises the loop's host rate in the wheels' equations.
+    n = 3e-3
+    over = {
+        **all_off(),
+        "host.attitude.mode": "lvlh",
+        "host.rotation": "ideal_hold",
+        "disturbances.orbital_offset.enabled": True,
+        "disturbances.host_rotation.enabled": True,
+        "disturbances.flyer_gyroscopic.enabled": True,
+        "orbit.mean_motion_rad_s": n,
+        "thrusters.enabled": False,
+        "control.enabled": False,
+        "wheels.management.form": "off",
+        "simulation.duration_s": 30.0,
+        "simulation.dt_s": 0.01,
+        "wheels.units[0].initial_speed_rad_s": 200.0,
+        "wheels.experiment.terms[0].start_s": 1.0,
+        "wheels.experiment.terms[0].stop_s": 20.0,
+    }
+    s = load_scenario(EXAMPLE, over)
+    ds = simulate(s, record=["attitude", "angular_velocity", "wheel_speed"])
+    w_CI_C = build.host_config(s).dcm_BO0 @ np.array([0.0, -n, 0.0])  # C is parallel to B
+    p = build.wheel_params(s)
+    dcm_CD = Rotation.from_rotvec(ds.attitude.values).as_matrix()
+    w_DI_D = ds.angular_velocity.values + np.einsum("tji,j->ti", dcm_CD, w_CI_C)
+    h_D = w_DI_D @ s.freeflyer.inertia_matrix.T
+    h_D = h_D + wh.wheel_momentum(p.axes, p.spin_inertia, ds.wheel_speed.values)
+    t = ds.time.values
+    dcm_IC = Rotation.from_rotvec(np.outer(t, w_CI_C)).as_matrix()
+    h_I = np.einsum("tij,tjk,tk->ti", dcm_IC, dcm_CD, h_D)
+    # relative; measured 3.4e-13 (leaving omega_CI or R_IC out gives 2e-2 and 9e-2)
+    assert np.abs(h_I - h_I[0]).max() <= 1e-11 * np.abs(h_I[0]).max()
+    # not trivial: the body turns relative to C, and in C the momentum does not stay put
+    h_C = np.einsum("tjk,tk->tj", dcm_CD, h_D)
+    assert np.abs(ds.angular_velocity.values).max() > 0.05
+    assert np.abs(h_C - h_C[0]).max() > 1e-3 * np.abs(h_C[0]).max()

@@ -844,8 +844,8 @@ def guaranteed_bounds(p: AirSystemParams, rho, fixed=None):
     stay where they are); there every cluster pressure is at its lowest over the valve box,
     ``p_c^min``. A thruster then spans ``[net(travel), net(0)]`` at those pressures:
 
-    .. math:: hi_i = c_A(p^{min}) - c_B(p^{min})\,a(travel),\qquad
-              lo_i = c_A(p^{min})\,a(travel) - c_B(p^{min})
+    .. math:: hi_i = c_A(p^{min})\,a(0) - c_B(p^{min})\,a(travel),\qquad
+              lo_i = c_A(p^{min})\,a(travel) - c_B(p^{min})\,a(0)
 
     (0 for a single nozzle's lower end). Any force vector f inside the box can be met by all
     valves at once: at any valve positions every pressure is at least ``p^min``, so each
@@ -862,9 +862,10 @@ def guaranteed_bounds(p: AirSystemParams, rho, fixed=None):
     x = _with_fixed(most, fixed)
     op = operating_point(nozzle_areas(x, p), rho, p)
     ca, cb = full_open_forces(op.cluster_pressure, p)
+    a0 = float(open_fraction(0.0, p))  # the valve law need not open a nozzle fully at 0
     a1 = float(open_fraction(p.travel, p))
-    hi = np.maximum(ca - cb * a1, 0.0)
-    lo = np.where(p.single, 0.0, np.minimum(ca * a1 - cb, 0.0))
+    hi = np.maximum(ca * a0 - cb * a1, 0.0)
+    lo = np.where(p.single, 0.0, np.minimum(ca * a1 - cb * a0, 0.0))
     if fixed is not None:
         stuck = ~np.isnan(np.asarray(fixed, dtype=float))
         hi = np.where(stuck, 0.0, hi)

@@ -918,4 +918,12 @@ def plenum_limits(s: Scenario) -> dict:
             "neutral_x": neutral_x,
             "cooling": air.cooling_floor(p, rho, fixed),
         }
-    return _PLENUM_CACHE[key]
+        for name in ("fixed", "lo", "hi", "floor_x", "stuck", "neutral_x"):
+            _PLENUM_CACHE[key][name].setflags(write=False)  # shared: read-only
+    return dict(_PLENUM_CACHE[key])
+
+
+def clear_caches() -> None:
+    """Forget the authorities and air-system limits kept per scenario (for timing a cold call)."""
+    for cache in (_AUTHORITY_CACHE, _ALONG_CACHE, _PLENUM_CACHE):
+        cache.clear()

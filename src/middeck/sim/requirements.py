@@ -405,12 +405,17 @@ def verdict(checks: list[Check]) -> Verdict:
 
 
 # --------------------------------------------------------------------------- many runs at once
+def _nan_to(a: np.ndarray, value: float) -> np.ndarray:
+    return np.where(np.isnan(a), value, a)
+
+
 def batch_checks(ds, base: Scenario) -> dict[str, np.ndarray]:
     """Per requirement of a batch or sweep Dataset: a boolean array over its runs (True = met).
 
     ``ds`` has ``status`` (run), ``margin_force``/``margin_torque`` (run, axis),
     ``rms_position_error_m``, ``peak_speed_m_s`` and ``runaway_energy_J`` (run); with wheels
-    also ``wheel_peak_speed_fraction`` (run, wheel) and ``dumping_margin`` (run, axis).
+    also ``wheel_peak_speed_fraction`` (run, wheel) or (run,), ``dumping_margin`` (run, axis)
+    and ``wheel_full_dump_time`` (run, wheel) or (run,).
     """
     req = base.requirements
     ok = np.asarray(ds.status.values) == 0
@@ -430,12 +435,24 @@ def batch_checks(ds, base: Scenario) -> dict[str, np.ndarray]:
         )
         <= req.impact_energy_limit_J,
     }
-    if "wheel_peak_speed_fraction" in ds:
-        frac = np.asarray(ds.wheel_peak_speed_fraction.values)
-        met["wheel speed within its limit"] = np.max(frac, axis=1) <= 1.0
-        lim = base.wheels.requirements.min_dumping_margin
-        dm = np.asarray(ds.dumping_margin.values, dtype=float)
-        met[f"dumping margin >= {lim:g} on every axis"] = np.nanmin(dm, axis=1) >= lim
+    if "wheel_peak_speed_fraction" in ds and base.wheels.enabled:
+        # (run, wheel) in a batch's Dataset, (run,) the highest over the wheels in a sweep's
+        # store; NaN rows are runs without wheels, which these requirements do not concern
+        n = ok.size
+        frac = np.asarray(ds.wheel_peak_speed_fraction.values, dtype=float).reshape(n, -1)
+        none = np.all(np.isnan(frac), axis=1)
+        met["wheel speed within its limit"] = none | (np.nanmax(_nan_to(frac, 0.0), axis=1) <= 1.0)
+        wr = base.wheels.requirements
+        lim = wr.min_dumping_margin
+        dm = np.asarray(ds.dumping_margin.values, dtype=float).reshape(n, -1)
+        met[f"dumping margin >= {lim:g} on every axis"] = none | (
+            np.min(_nan_to(dm, np.inf), axis=1) >= lim
+        )
+        if wr.max_dump_time_s is not None and "wheel_full_dump_time" in ds:
+            t = np.asarray(ds.wheel_full_dump_time.values, dtype=float).reshape(n, -1)
+            met[f"time to dump a full wheel <= {wr.max_dump_time_s:g} s"] = none | (
+                np.max(_nan_to(t, 0.0), axis=1) <= wr.max_dump_time_s
+            )
     limit_q = req.min_cooling_flow_m3_s
     if limit_q is not None and "min_cooling_flow_m3_s" in ds:
         met[f"cooling flow >= {limit_q * 1e3:.3g} L/s"] = (

@@ -94,6 +94,7 @@ def clear_caches() -> None:
     """Forget the set-up values and host propagations kept between calls of :func:`iter_runs`."""
     for memo in (_LOOP, _FLYER, _STATIC, _HOST_CONFIG, _HOST):
         memo.clear()
+    build.clear_caches()
 
 
 class SetupCache:
@@ -129,7 +130,11 @@ class SetupCache:
         return _LOOP.get(key, lambda: build.loop_params(s, step))
 
     def flyer_params(self, s: Scenario):
+        """The free-flyer's kernel parameters; not kept with an air field, whose loaded blocks
+        (up to ``air_field.max_memory_mb`` each) the field loader's own bounded cache holds."""
         duration = s.simulation.steps * s.simulation.dt_s
+        if s.disturbances.air_field.enabled:
+            return build.flyer_params(s, duration)
         return _FLYER.get(self.key(s), lambda: build.flyer_params(s, duration))
 
     def host_config(self, s: Scenario):

@@ -18,8 +18,10 @@ is written without touching its neighbours):
 * per-run metrics: ``peak_speed_m_s``, ``rms_position_error_m``, ``max_position_error_m``,
   ``settling_time_s``, ``overshoot_m``, ``saturated_fraction``, ``peak_thrust_N``,
   ``air_field_outside_s`` (NaN without a field), ``runaway_energy_J``,
-  ``min_cooling_flow_m3_s`` (NaN with the table model), and (run, axis)
-  ``margin_force``, ``margin_torque``, ``peak_disturbance_force``, ``peak_disturbance_torque``;
+  ``min_cooling_flow_m3_s`` (NaN with the table model), ``wheel_peak_speed_fraction`` and
+  ``wheel_full_dump_time`` (NaN without wheels), and (run, axis) ``margin_force``,
+  ``margin_torque``, ``peak_disturbance_force``, ``peak_disturbance_torque``, ``dumping_margin``
+  (NaN without wheels);
 * the recorded time series, (run, time, axis) or (run, time, thruster).
 
 Every numeric variable has ``units`` and every variable a ``long_name``. The group attributes
@@ -44,8 +46,20 @@ import numpy as np
 
 from ..sim.run import STATUS_FLAGS, SUMMARY_ATTRS, SUMMARY_SCALARS
 
-SCALARS = (*SUMMARY_SCALARS, "runaway_energy_J", "min_cooling_flow_m3_s")
-VECTORS = ("margin_force", "margin_torque", "peak_disturbance_force", "peak_disturbance_torque")
+SCALARS = (
+    *SUMMARY_SCALARS,
+    "runaway_energy_J",
+    "min_cooling_flow_m3_s",
+    "wheel_peak_speed_fraction",
+    "wheel_full_dump_time",
+)
+VECTORS = (
+    "margin_force",
+    "margin_torque",
+    "peak_disturbance_force",
+    "peak_disturbance_torque",
+    "dumping_margin",
+)
 
 ATTRS = {
     "done": {"units": "1", "long_name": "times the block holding the run was written (0: not yet)"},
@@ -63,6 +77,22 @@ ATTRS = {
         "units": "m^3/s",
         "long_name": "least fan flow through the electronics at any valve positions (NaN: the "
         "table model)",
+    },
+    "wheel_peak_speed_fraction": {
+        "units": "1",
+        "long_name": "peak wheel speed over the run / its limit, the highest over the wheels "
+        "(NaN: no wheels)",
+    },
+    "wheel_full_dump_time": {
+        "units": "s",
+        "long_name": "time to empty a full wheel with the pure torque left, the longest over the "
+        "wheels (inf: never; NaN: no wheels)",
+    },
+    "dumping_margin": {
+        "units": "1",
+        "frame": "D",
+        "long_name": "(pure-torque authority - peak torque held) / dumping need per axis "
+        "(inf: no need; NaN: no wheels)",
     },
     "margin_force": {"units": "1", "long_name": "force authority margin per axis"},
     "margin_torque": {"units": "1", "long_name": "torque authority margin per axis"},
@@ -362,6 +392,14 @@ def write_block(g, block: int, payload: dict) -> None:
     g["done"][lo:hi] = prev + 1
 
 
+def _wheels_max(summary: dict, key: str) -> float:
+    """The highest of a per-wheel summary value (None: inf); NaN for a run without wheels."""
+    w = summary.get("wheels")
+    if not w:
+        return math.nan
+    return max(math.inf if v is None else float(v) for v in w[key])
+
+
 def block_payload(results, spec, numeric: list[str], overrides: list[dict], version: str) -> dict:
     """Arrays for one block from its run results (``numeric`` is kept for callers: every swept
     key is stored, as :func:`param_kind` says)."""
@@ -377,6 +415,10 @@ def block_payload(results, spec, numeric: list[str], overrides: list[dict], vers
             vals = [r.summary["runaway"]["impact_energy_J"] for r in results]
         elif name == "min_cooling_flow_m3_s":
             vals = [(r.summary.get("air_system") or {}).get(name) for r in results]
+        elif name == "wheel_peak_speed_fraction":
+            vals = [_wheels_max(r.summary, "peak_speed_fraction") for r in results]
+        elif name == "wheel_full_dump_time":
+            vals = [_wheels_max(r.summary, "full_dump_time_s") for r in results]
         else:
             vals = [r.summary[name] for r in results]
         out[name] = np.array([np.nan if v is None else v for v in vals], dtype=float)
@@ -388,6 +430,15 @@ def block_payload(results, spec, numeric: list[str], overrides: list[dict], vers
         out[f"peak_disturbance_{part}"] = np.array(
             [r.summary["peak_disturbance"][key] for r in results]
         )
+    out["dumping_margin"] = np.array(
+        [
+            [np.inf if v is None else v for v in r.summary["wheels"]["dumping_margin"]]
+            if r.summary.get("wheels")
+            else [np.nan] * 3
+            for r in results
+        ],
+        dtype=float,
+    )
     for key in spec.keys:
         kind = param_kind(spec, key)
         vals = [o[key] for o in overrides]
