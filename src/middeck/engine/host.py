@@ -87,7 +87,10 @@ class HostConfig:
         parts = []
         for name in self.__dataclass_fields__:
             v = getattr(self, name)
-            parts.append(np.asarray(v).tobytes() if isinstance(v, np.ndarray) else repr(v).encode())
+            if isinstance(v, np.ndarray):  # shape and type too: equal bytes can differ in both
+                parts.append(f"{v.dtype.str}{v.shape}".encode() + v.tobytes())
+            else:
+                parts.append(repr(v).encode())
         return b"|".join(parts)
 
 
