@@ -274,6 +274,81 @@ def test_time_to_dump_a_full_wheel_from_the_pure_torque_authority(fraction):
         assert abs(w["full_dump_time_s"][2] - t_dump) <= 1.0 / s.control.rate_hz
 
 
+def test_impulse_form_spreads_the_dump_under_its_on_fraction_cap():
+    # Basilisk's impulse form (thrMomentumManagement + thrMomentumDumping) in the loop. A
+    # frictionless RWz at 300 rad/s (h0 = 7.16 mN m s > the 5 mN m s threshold) asks at t = 0
+    # for Delta H = -(h0 - release); it is delivered at the cap c = 0.5 tau_authority_z =
+    # 1.247 mN m held over a control period T_c = 0.1 s, then off_periods = 1 at rest (on-fraction
+    # 1/2). Closed form: n = ceil((h0 - release) / (c T_c)) = 38 firing periods, at
+    # 0, 2, 4, ... T_c; |h| is below the threshold after m = floor((h0 - thr) / (c T_c)) + 1 = 18
+    # firings, at t = (2 (m - 1) + 1) T_c = 3.5 s, and at the release level at
+    # (2 (n - 1) + 1) T_c = 7.5 s. The wheel's relative momentum also moves by J Delta omega_z
+    # as the body's rate wanders while the valves lag (measured: |Delta h| per period up to
+    # c T_c + 3.2e-7 N m s, |h| within 3.6e-7 N m s of the release level after 7.5 s): state
+    # tolerance 1e-6 N m s (0.8 % of c T_c).
+    s = load_scenario(
+        EXAMPLE,
+        {
+            **all_off(),
+            **NO_NOISE,
+            "simulation.duration_s": 12.0,
+            "wheels.experiment.terms": [],
+            "wheels.units[2].initial_speed_rad_s": 300.0,
+            "wheels.units[2].torque_limit_Nm": 5e-3,  # the motor takes the whole cap
+            "wheels.units[2].coulomb_friction_Nm": 0.0,
+            "wheels.units[2].viscous_friction_Nms": 0.0,
+            "wheels.management.form": "impulse",
+            "wheels.management.off_periods": 1,
+            "wheels.management.max_torque_fraction": 0.5,
+        },
+    )
+    rec = ["position", "wheel_momentum", "dumping_torque"]
+    ds = simulate(s, record=rec)
+    m_ = s.wheels.management
+    ts, off = 1.0 / s.control.rate_hz, m_.off_periods
+    assert s.simulation.dt_s == ts  # one record per control period
+    cap = m_.max_torque_fraction * build.axis_authority(s)[5]
+    t, h = ds.time.values, ds.wheel_momentum.values[:, 2]
+    tau = ds.dumping_torque.values
+    h0, tol = h[0], 1e-6  # [N m s]
+    assert h0 == pytest.approx(300.0 * s.wheels.units[2].spin_inertia_kg_m2, rel=1e-12)
+    # the management torque: on its cap exactly when firing, zero at rest, never beyond
+    n = int(np.ceil((h0 - m_.release_Nms) / (cap * ts)))
+    fired = np.flatnonzero(tau[:, 2] != 0.0)
+    assert_allclose(fired[:-1], np.arange(n - 1) * (1 + off))
+    assert fired.size == n and fired[-1] == (n - 1) * (1 + off)
+    assert np.abs(tau[:, :2]).max() == 0.0
+    assert np.abs(tau[:, 2]).max() <= cap * (1 + 1e-12)
+    assert_allclose(tau[fired[:-1], 2], -cap, rtol=1e-12)
+    # the momentum the wheel gave up: per period at most c T_c, per (1 + off) periods at most
+    # c T_c (the on-fraction cap: a mean rate c / (1 + off)), within the state tolerance
+    dh = np.diff(h)
+    assert np.abs(dh).max() <= cap * ts + tol
+    w = 1 + off
+    window = h[w:] - h[:-w]
+    assert np.abs(window).max() <= cap * ts + tol
+    assert_allclose(dh, tau[:-1, 2] * ts, rtol=0, atol=tol)
+    # |h - h_target| below the threshold, and at the release level, when the closed form says
+    k_thr = int(np.floor((h0 - m_.threshold_Nms) / (cap * ts))) + 1
+    t_thr, t_done = ((k_thr - 1) * w + 1) * ts, ((n - 1) * w + 1) * ts
+    assert t_thr == pytest.approx(3.5) and t_done == pytest.approx(7.5)
+    assert t[np.argmax(np.abs(h) < m_.threshold_Nms)] == pytest.approx(t_thr, abs=1e-9)
+    after = t >= t_done - 1e-9
+    assert np.abs(np.abs(h[after]) - m_.release_Nms).max() <= tol
+    last = h0 - m_.release_Nms - (n - 1) * cap * ts  # the last firing's remainder
+    assert np.abs(h[t < t_done - 1e-9] - m_.release_Nms).min() >= last - tol
+    # a pure torque: position as without dumping (noise off) within 0.1 mm (measured 20 um)
+    ref = simulate(s.with_overrides({"wheels.management.form": "off"}), record=rec)
+    assert np.abs(ds.position.values - ref.position.values).max() <= 1e-4  # [m]
+    print(
+        f"impulse: |dh|max/(c T_c) {np.abs(dh).max() / (cap * ts):.6f}, window "
+        f"{np.abs(window).max() / (cap * ts):.6f}, |h - release| after {t_done} s "
+        f"{np.abs(np.abs(h[after]) - m_.release_Nms).max():.3g}, dh vs tau "
+        f"{np.abs(dh - tau[:-1, 2] * ts).max():.3g}, position "
+        f"{np.abs(ds.position.values - ref.position.values).max():.3g} m"
+    )
+
+
 def test_attitude_control_mode_gives_the_attitude_torque_to_the_wheels():
     # Mode (b): the attitude channels command the wheels, u = -A^+ tau_att (A = A^+ = 1 for the
     # example's three orthogonal wheels), exactly while within the 1 mN m torque limit; the
