@@ -206,7 +206,8 @@ def test_coupled_authority_lies_between_its_linear_bounds_and_is_attained(plenum
     p, rho = lim["params"], lim["rho"]
     _, _, _, b = build.thruster_geometry(plenum)
     dirs = np.vstack([np.eye(6), -np.eye(6)])
-    s, x = air.coupled_authority(p, rho, b, dirs)
+    s, x, ok = air.coupled_authority(p, rho, b, dirs)
+    assert ok.all()
     lo_u, hi_u = _least_open_bounds(p, rho)
     for k, d in enumerate(dirs):
         s_low = authority_along(b, lim["hi"], lim["lo"], d)[0]
@@ -238,7 +239,8 @@ def test_coupled_authority_closed_form_two_opposed_single_nozzles():
     )
     b = np.zeros((6, 2))
     b[0, 0], b[0, 1] = 1.0, -1.0
-    s, x = air.coupled_authority(p, RHO, b, [[1, 0, 0, 0, 0, 0], [-1, 0, 0, 0, 0, 0]])
+    s, x, ok = air.coupled_authority(p, RHO, b, [[1, 0, 0, 0, 0, 0], [-1, 0, 0, 0, 0, 0]])
+    assert ok.all()
     r = RHO / (2 * (cd * area) ** 2)
     q = (-p0 / q0 + math.sqrt((p0 / q0) ** 2 + 4 * r * p0)) / (2 * r)
     thrust = 2 * cd * cd * area * RHO * q * q / (2 * (cd * area) ** 2)
@@ -246,6 +248,55 @@ def test_coupled_authority_closed_form_two_opposed_single_nozzles():
     assert_allclose(x[0], [0.0, travel], atol=1e-6 * travel)
     lo, hi, _, _ = air.guaranteed_bounds(p, RHO)
     assert hi[0] < 0.9 * thrust  # both open share the fan: the box under-promises
+
+
+def test_coupled_authority_without_convergence_gives_valves_that_give_it_or_says_so(
+    plenum, monkeypatch
+):
+    # the searches stopped short. With no SLSQP iteration and one fixed-point pass the value
+    # is the guaranteed box's, which holds (Brouwer), and its valves come from the Gauss-Newton
+    # fallback; with one SLSQP iteration that step (pulled back onto B F = s d) beats the box
+    # (measured 1.56-1.76 times it). Either way the numpy model at the returned valves gives
+    # the reported wrench, as a converged row does. With no iteration at all no valve set is
+    # known: the value is the box's and every row says so (attained False, NaN valves)
+    # instead of reporting the neutral valves, which give nothing along any axis.
+    lim = build.plenum_limits(plenum)
+    p, rho = lim["params"], lim["rho"]
+    _, _, _, b = build.thruster_geometry(plenum)
+    dirs = np.vstack([np.eye(6), -np.eye(6)])
+    box = np.array([authority_along(b, lim["hi"], lim["lo"], d)[0] for d in dirs])
+    for maxiter in (0, 1):
+        s, x, ok = air.coupled_authority(p, rho, b, dirs, maxiter=maxiter, inverse_iterations=1)
+        assert ok.all() and np.all(s >= box * (1 - 1e-12))
+        if maxiter == 0:
+            assert_allclose(s, box, rtol=1e-12)
+        else:
+            assert np.all(s > 1.5 * box)
+        for k, d in enumerate(dirs):
+            w = b @ air.thruster_forces(x[k], rho, p)
+            assert_allclose(w, s[k] * d, rtol=0, atol=1e-8 * s[k])
+    stop = {"maxiter": 0, "inverse_iterations": 0, "restore_iterations": 0}
+    s0, x0, ok0 = air.coupled_authority(p, rho, b, dirs, **stop)
+    assert not ok0.any() and np.isnan(x0).all()
+    assert_allclose(s0, box, rtol=1e-12)
+    # the neutral valves (what was reported before) do not give it
+    neutral = b @ air.thruster_forces(lim["neutral_x"], rho, p)
+    assert np.all(np.abs(dirs @ neutral) < 0.01 * box)
+    # the summary and the report say so
+    import functools
+
+    from middeck.reporting.air_system import air_system_part
+
+    stopped = functools.partial(air.coupled_authority, **stop)
+    monkeypatch.setattr(air, "coupled_authority", stopped)
+    monkeypatch.setattr(build, "_AUTHORITY_CACHE", {})
+    monkeypatch.setattr(build, "_ATTAINED_CACHE", {})
+    assert_allclose(build.axis_authority(plenum), np.minimum(box[:6], box[6:]), rtol=1e-12)
+    assert rq.air_system(plenum)["authority_attained"] == [False] * 6
+    part = air_system_part(plenum, {}, lambda fig: "")
+    assert part["not_attained"][0] == "force x" and len(part["not_attained"]) == 6
+    monkeypatch.undo()
+    assert rq.air_system(plenum)["authority_attained"] == [True] * 6
 
 
 # --------------------------------------------------------------------------- runaway

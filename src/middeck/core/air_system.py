@@ -932,7 +932,16 @@ def runaway_corner(p: AirSystemParams, rho, directions_D, fixed=None):
     return float(norms[k]), xs[k]
 
 
-def coupled_authority(p: AirSystemParams, rho, b, directions, fixed=None):
+def coupled_authority(
+    p: AirSystemParams,
+    rho,
+    b,
+    directions,
+    fixed=None,
+    maxiter=300,
+    inverse_iterations=400,
+    restore_iterations=30,
+):
     r"""Largest wrench ``s`` along each direction ``d`` that the coupled air system can hold.
 
     .. math:: \max_{x \in [0, travel]^W,\ s \ge 0} s \quad\text{subject to}\quad
@@ -948,15 +957,25 @@ def coupled_authority(p: AirSystemParams, rho, b, directions, fixed=None):
     never below the linear programme over the box of :func:`guaranteed_bounds` (also attained),
     which it takes when that is larger.
 
+    The box's value holds whatever the search does (Brouwer: :func:`guaranteed_bounds`), but its
+    valve positions come from an iteration (:func:`coupled_inverse_kernel`, then Gauss-Newton
+    from the neutral and the floor valves) that may stop short. Every returned row is checked at
+    the end with the model itself, ``|B F(x) - s d| <= 1e-9`` of the forces' scale; a row that
+    fails it (the value stands, its valves are not known) has ``attained = False`` and NaN
+    valves rather than valves that do not give it.
+
     Parameters
     ----------
     b : (6, M) the wrench map about the CM (failed thrusters' columns kept).
     directions : (K, 6) wrench directions (force in D [N], torque [N m]).
     fixed : (M,) stuck valve positions [m] (NaN: working).
+    maxiter, inverse_iterations, restore_iterations : iteration limits of the SLSQP search, of
+        the fixed-point inverse for the box's optimum and of each Gauss-Newton pull-back.
 
     Returns
     -------
-    s : (K,) [N or N m per unit of d]; x : (K, M) the valve positions that give it.
+    s : (K,) [N or N m per unit of d]; x : (K, M) the valve positions that give it (NaN where
+    not attained); attained : (K,) bool, x checked to give s d.
     """
     from scipy.optimize import minimize
 
@@ -986,7 +1005,7 @@ def coupled_authority(p: AirSystemParams, rho, b, directions, fixed=None):
             jac[:, k] = (f[k + 1] - f[0]) / (xs[k + 1, j] - base[j])
         return f[0], jac
 
-    lo_g, hi_g, floor, _ = guaranteed_bounds(p, rho, fixed)
+    lo_g, hi_g, floor, floor_x = guaranteed_bounds(p, rho, fixed)
     stuck = stuck_forces(p, rho, fixed)
     offset = b @ stuck
     single = np.asarray(p.single, dtype=bool)
@@ -1002,12 +1021,19 @@ def coupled_authority(p: AirSystemParams, rho, b, directions, fixed=None):
     tol = 1e-9 * scale
 
     out_s = np.zeros(dirs.shape[0])
-    out_x = np.tile(neutral, (dirs.shape[0], 1))
+    out_x = np.full((dirs.shape[0], m), np.nan)
     for k, d in enumerate(dirs):
         s_g, f_g = authority_along(b, hi_g, lo_g, d, offset)
         best_s, best_x = s_g, None
         if f_g is not None:  # the guaranteed box's optimum, met by all valves at once
-            best_x = _coupled_inverse(p, rho, f_g, fixed, neutral)
+            best_x = _coupled_inverse(p, rho, f_g, fixed, neutral, inverse_iterations)
+            for x0 in (neutral, floor_x) if best_x is None else ():
+                xw = _restore(
+                    b, d, s_g, x0[free], forces_and_jacobian, tol, travel, restore_iterations
+                )
+                if xw is not None:
+                    best_x = full(xw)
+                    break
         starts = [neutral[free]]
         s_lp, f_lp = authority_along(b, hi_n, lo_n, d, offset)
         if f_lp is not None:
@@ -1042,20 +1068,37 @@ def coupled_authority(p: AirSystemParams, rho, b, directions, fixed=None):
                         ),
                     }
                 ],
-                options={"maxiter": 300, "ftol": 1e-14},
+                options={"maxiter": maxiter, "ftol": 1e-14},
             )
             s_try = float(res.x[-1])
             if not s_try > best_s:
                 continue
             x_try = _restore(
-                b, d, s_try, np.clip(res.x[:-1], 0.0, travel), forces_and_jacobian, tol, travel
+                b,
+                d,
+                s_try,
+                np.clip(res.x[:-1], 0.0, travel),
+                forces_and_jacobian,
+                tol,
+                travel,
+                restore_iterations,
             )
             if x_try is not None:
                 best_s, best_x = s_try, full(x_try)
         out_s[k] = best_s
+        if best_x is None and best_s == 0.0:
+            best_x = neutral  # nothing to attain: s = 0 needs B F(x) = 0, checked below
         if best_x is not None:
             out_x[k] = best_x
-    return out_s, out_x
+    # the check, with the model itself: the valves give the reported wrench
+    attained = np.zeros(dirs.shape[0], dtype=bool)
+    rows = np.flatnonzero(~np.isnan(out_x).any(axis=1))
+    if rows.size:
+        f, _ = corner_forces(p, rho, out_x[rows])
+        r = f @ b.T - out_s[rows, None] * dirs[rows]
+        attained[rows] = np.max(np.abs(r), axis=1) <= tol
+    out_x[~attained] = np.nan
+    return out_s, out_x, attained
 
 
 def _restore(b, d, s, xw, forces_and_jacobian, tol, travel, iterations=30):

@@ -97,6 +97,9 @@ def thrust_figure(scenario, p, rho, fixed):
     return fig
 
 
+AXES6 = ("force x", "force y", "force z", "torque x", "torque y", "torque z")
+
+
 def air_system_part(scenario, figs: dict, png) -> dict | None:
     """The template's ``air_system`` dict (None without ``[thrusters.air_system]``); adds the
     figures ``air_curves`` and ``air_thrust`` to ``figs`` through ``png``."""
@@ -134,8 +137,10 @@ def air_system_part(scenario, figs: dict, png) -> dict | None:
                 "full_on_mN": float(f1) * 1e3,
             }
         )
+    attained = build.authority_attained(scenario)
     return {
         "model": scenario.thrusters.model,
+        "not_attained": [a for a, ok in zip(AXES6, attained, strict=True) if not ok],
         "source": scenario.thrusters.air_system.source,
         "first": scenario.thrusters.units[0].name,
         "rows": rows,

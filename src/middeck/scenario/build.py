@@ -188,6 +188,7 @@ def allocation_map(s: Scenario) -> np.ndarray:
 
 
 _AUTHORITY_CACHE: dict[str, np.ndarray] = {}
+_ATTAINED_CACHE: dict[str, np.ndarray] = {}  # plenum model: authority with checked valves
 
 
 def axis_authority(s: Scenario) -> np.ndarray:
@@ -205,13 +206,40 @@ def axis_authority(s: Scenario) -> np.ndarray:
     if key not in _AUTHORITY_CACHE:
         if len(_AUTHORITY_CACHE) > 256:
             _AUTHORITY_CACHE.clear()
+            _ATTAINED_CACHE.clear()
         if s.thrusters.model == "plenum":
-            both = authority_along(s, np.vstack([np.eye(6), -np.eye(6)]))
+            both, ok = _plenum_authority(s, np.vstack([np.eye(6), -np.eye(6)]))
             _AUTHORITY_CACHE[key] = np.minimum(both[:6], both[6:])
+            _ATTAINED_CACHE[key] = ok[:6] & ok[6:]
         else:
             lo, hi = thruster_bounds(s)
             _AUTHORITY_CACHE[key] = authority(allocation_map(s), hi, lo)
     return _AUTHORITY_CACHE[key].copy()
+
+
+def authority_attained(s: Scenario) -> np.ndarray:
+    """(6,) bool: the plenum model's :func:`axis_authority` along each axis, both signs, came with
+    valve positions checked to give it (:func:`middeck.core.air_system.coupled_authority`).
+    False: the value is the guaranteed box's, which holds, but no valve set for it was found.
+    Always True with the table model (a linear programme over fixed bounds)."""
+    import json
+
+    if s.thrusters.model != "plenum":
+        return np.ones(6, dtype=bool)
+    axis_authority(s)
+    d = s.to_dict()
+    key = json.dumps([d["thrusters"], d["cabin"], d["freeflyer"]], sort_keys=True)
+    return _ATTAINED_CACHE[key].copy()
+
+
+def _plenum_authority(s: Scenario, d) -> tuple[np.ndarray, np.ndarray]:
+    """(K,) coupled authority and (K,) attained flags along directions d (K, 6), plenum model."""
+    from ..core.air_system import coupled_authority
+
+    _, _, _, b_full = thruster_geometry(s)
+    lim = plenum_limits(s)
+    out, _, ok = coupled_authority(lim["params"], lim["rho"], b_full, d, lim["fixed"])
+    return out, ok
 
 
 def authority_along(s: Scenario, directions) -> np.ndarray:
@@ -225,12 +253,7 @@ def authority_along(s: Scenario, directions) -> np.ndarray:
 
     d = np.atleast_2d(np.asarray(directions, dtype=float))
     if s.thrusters.model == "plenum":
-        from ..core.air_system import coupled_authority
-
-        _, _, _, b_full = thruster_geometry(s)
-        lim = plenum_limits(s)
-        out, _ = coupled_authority(lim["params"], lim["rho"], b_full, d, lim["fixed"])
-        return out
+        return _plenum_authority(s, d)[0]
     lo, hi = thruster_bounds(s)
     b = allocation_map(s)
     return np.array([lp_along(b, hi, lo, row)[0] for row in d])

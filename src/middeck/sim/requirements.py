@@ -150,7 +150,10 @@ def air_system(scenario: Scenario) -> dict | None:
     fans deliver least; :func:`middeck.core.air_system.cooling_floor`), with ``limit_m3_s``
     (``requirements.min_cooling_flow_m3_s``, None: not checked) and ``ok``; per module the
     least flow, and with every valve at neutral the flow, plenum pressure and electrical power;
-    the plenum pressure of the allocation's floor state (every valve most open).
+    the plenum pressure of the allocation's floor state (every valve most open);
+    ``authority_attained`` (6,) whether each axis's authority came with valve positions checked
+    to give it (:func:`middeck.scenario.build.authority_attained`; False: the guaranteed box's
+    value, which holds, without a valve set found for it).
     """
     if scenario.thrusters.model != "plenum":
         return None
@@ -168,6 +171,7 @@ def air_system(scenario: Scenario) -> dict | None:
         "neutral_electrical_power_W": neutral.electrical_power.tolist(),
         "neutral_air_power_W": neutral.air_power.tolist(),
         "floor_plenum_pressure_Pa": floor.plenum_pressure.tolist(),
+        "authority_attained": [bool(v) for v in build.authority_attained(scenario)],
     }
 
 
