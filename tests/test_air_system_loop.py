@@ -382,6 +382,57 @@ def test_plenum_model_needs_an_air_system(capsys):
 PLENUM = ["--set", 'thrusters.model="plenum"']
 
 
+def _iss_with_extra_thrusters(tmp_path, extra):
+    """The ISS air-system example with ``extra`` more thrusters on PM2 (copies of PM2-1.. with
+    new names, a centimetre further out each), written as a scenario file without the
+    preset's envelope."""
+    from middeck.scenario.loader import dump_toml
+
+    d = middeck.load_scenario(ISS_AIR).to_dict()
+    d.pop("envelope", None)  # its points include the design with no thruster failed
+    units = d["thrusters"]["units"]
+    pm2 = d["thrusters"]["air_system"]["modules"][1]
+    for i in range(extra):
+        u = dict(units[6 + i % 6])
+        u["name"] = f"PM2-x{i + 1}"
+        u["position_D_cm"] = [c + (1.0 if c >= 0 else -1.0) for c in u["position_D_cm"]]
+        units.append(u)
+        pm2["units"].append(u["name"])
+        pm2["open_area_m2"].append(pm2["open_area_m2"][i % 6])
+        pm2["nozzle_cd"].append(pm2["nozzle_cd"][i % 6])
+    d["thrusters"]["plenum_readings_g"] = list(d["thrusters"]["plenum_readings_g"]) + [1.0] * (
+        2 * extra
+    )
+    path = tmp_path / f"iss-{len(units)}.toml"
+    path.write_text(dump_toml(d))
+    return path, [u["name"] for u in units]
+
+
+def test_plenum_model_refuses_more_working_thrusters_than_its_corner_enumeration(tmp_path, capsys):
+    # the runaway enumerates the 2^W valve corners of the W working thrusters, up to
+    # air.MAX_CORNER_THRUSTERS = 16: a 17-thruster design with the plenum model is bad input
+    # (exit 2, one error line naming thrusters.model and the limit, nothing written); with one
+    # thruster failed (16 working) it is accepted, and so is the table model with all 17
+    assert air.MAX_CORNER_THRUSTERS == 16
+    path, names = _iss_with_extra_thrusters(tmp_path, 5)
+    assert len(names) == 17
+    out = tmp_path / "r"
+    argv = ["run", str(path), *PLENUM, "--duration", "1", "--out", str(out)]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error:") and err.count("\n") == 1
+    assert "thrusters.model" in err and "at most 16 working thrusters" in err and "17" in err
+    assert not out.exists()
+    assert main(["check", str(path)]) == 0  # the table model takes them
+    one_failed = f'thrusters.failed=["{names[-1]}"]'
+    assert main(["check", str(path), *PLENUM, "--set", one_failed]) == 0
+    capsys.readouterr()
+    # the core refuses the enumeration itself too, naming the limit
+    p = build.air_system_params(middeck.load_scenario(path))
+    with pytest.raises(ValueError, match="limited to 16"):
+        air.valve_corners(p)
+
+
 def test_survey_with_the_plenum_model(tmp_path):
     out = tmp_path / "s"
     assert main(["survey", str(DICE_AIR), *PLENUM, "--duration", "60", "--out", str(out)]) == 0
