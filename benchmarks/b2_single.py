@@ -9,14 +9,21 @@ and a repeat call (``wall_s``: another seed or step of a scenario already run). 
 evaluation modes are reported: once per step with extrapolation (the default,
 ``simulation.jet_update = "step"``) and at every RK4 stage (``"stage"``). The ``iss-freeflyer``
 preset (12 single nozzles, redistributing allocation with its least-squares fallback, NRLMSIS)
-is timed the same way, with its default jet mode.
+is timed the same way, with its default jet mode. So is DICE with the reaction wheels of
+``examples/dice-wheels.toml`` (three wheels, the experiment profile, proportional dumping) over
+the preset's own 420 s, beside its peer in the same run: the same preset without wheels (the
+``step`` case); ``wheels_over_dice_kernel`` is their per-step kernel ratio.
 """
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from .common import min_time as median_time
+
+WHEELS = Path(__file__).resolve().parents[1] / "examples" / "dice-wheels.toml"
 
 
 def run(repeats: int = 5) -> dict:
@@ -33,9 +40,15 @@ def run(repeats: int = 5) -> dict:
         "step": ("dice-shuttle-1997", "step"),
         "stage": ("dice-shuttle-1997", "stage"),
         "iss": ("iss-freeflyer", "step"),
+        "wheels": (WHEELS, "step"),
     }
     for mode, (preset, jets) in cases.items():
-        s = middeck.preset(preset, {"simulation.jet_update": jets})
+        if isinstance(preset, Path):  # the wheels over the preset's duration: peer = "step"
+            peer = middeck.preset("dice-shuttle-1997").simulation
+            over = {"simulation.duration_s": peer.duration_s, "simulation.dt_s": peer.dt_s}
+            s = middeck.load_scenario(preset, {**over, "simulation.jet_update": jets})
+        else:
+            s = middeck.preset(preset, {"simulation.jet_update": jets})
         steps = s.simulation.steps
         wall, _ = median_time(lambda s=s: middeck.simulate(s), repeats)
 
@@ -48,7 +61,7 @@ def run(repeats: int = 5) -> dict:
         hs, _ = propagate_host(build.host_config(s), steps, s.simulation.dt_s)
         p = build.flyer_params(s)
         act, ctl, names = build.loop_params(s)
-        rec = cl.allocate_loop_records(steps + 1, len(names))
+        rec = cl.allocate_loop_records(steps + 1, len(names), ctl.wheels.spin_inertia.size)
 
         def kernel(p=p, act=act, ctl=ctl, hs=hs, rec=rec, steps=steps):
             rng = np.random.default_rng(0)
@@ -70,6 +83,7 @@ def run(repeats: int = 5) -> dict:
         ("step", "DICE, jets per step "),
         ("stage", "DICE, jets per stage"),
         ("iss", "iss-freeflyer       "),
+        ("wheels", "DICE + 3 wheels     "),
     ):
         r = out[mode]
         print(
@@ -79,6 +93,13 @@ def run(repeats: int = 5) -> dict:
         )
     out["iss_over_dice_kernel"] = out["iss"]["kernel_s"] / out["step"]["kernel_s"]
     print(f"    ISS kernel / DICE kernel per step: {out['iss_over_dice_kernel']:.2f}   target <= 2")
+    out["wheels_over_dice_kernel"] = out["wheels"]["kernel_s"] / out["step"]["kernel_s"]
+    out["wheels_over_dice_wall"] = out["wheels"]["wall_s"] / out["step"]["wall_s"]
+    print(
+        f"    DICE with wheels / without, same run: kernel "
+        f"{out['wheels_over_dice_kernel']:.2f} per step, simulate() repeat "
+        f"{out['wheels_over_dice_wall']:.2f}   (no target)"
+    )
     return out
 
 
