@@ -226,9 +226,11 @@ def authority_attained(s: Scenario) -> np.ndarray:
 
     if s.thrusters.model != "plenum":
         return np.ones(6, dtype=bool)
-    axis_authority(s)
     d = s.to_dict()
     key = json.dumps([d["thrusters"], d["cabin"], d["freeflyer"]], sort_keys=True)
+    if key not in _ATTAINED_CACHE:  # cleared apart from the authority: compute both again
+        _AUTHORITY_CACHE.pop(key, None)
+    axis_authority(s)
     return _ATTAINED_CACHE[key].copy()
 
 
