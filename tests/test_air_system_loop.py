@@ -206,7 +206,8 @@ def test_coupled_authority_lies_between_its_linear_bounds_and_is_attained(plenum
     p, rho = lim["params"], lim["rho"]
     _, _, _, b = build.thruster_geometry(plenum)
     dirs = np.vstack([np.eye(6), -np.eye(6)])
-    s, x = air.coupled_authority(p, rho, b, dirs)
+    s, x, ok = air.coupled_authority(p, rho, b, dirs)
+    assert ok.all()
     lo_u, hi_u = _least_open_bounds(p, rho)
     for k, d in enumerate(dirs):
         s_low = authority_along(b, lim["hi"], lim["lo"], d)[0]
@@ -238,7 +239,8 @@ def test_coupled_authority_closed_form_two_opposed_single_nozzles():
     )
     b = np.zeros((6, 2))
     b[0, 0], b[0, 1] = 1.0, -1.0
-    s, x = air.coupled_authority(p, RHO, b, [[1, 0, 0, 0, 0, 0], [-1, 0, 0, 0, 0, 0]])
+    s, x, ok = air.coupled_authority(p, RHO, b, [[1, 0, 0, 0, 0, 0], [-1, 0, 0, 0, 0, 0]])
+    assert ok.all()
     r = RHO / (2 * (cd * area) ** 2)
     q = (-p0 / q0 + math.sqrt((p0 / q0) ** 2 + 4 * r * p0)) / (2 * r)
     thrust = 2 * cd * cd * area * RHO * q * q / (2 * (cd * area) ** 2)
@@ -266,10 +268,60 @@ def test_guaranteed_box_is_met_at_the_floor_state_when_the_valve_never_opens_ful
     assert_allclose(lo, 0.0, atol=0.0)  # single nozzles push one way
     b = np.zeros((6, 2))
     b[0, 0], b[0, 1] = 1.0, -1.0
-    s, xs = air.coupled_authority(p, RHO, b, [[1, 0, 0, 0, 0, 0], [-1, 0, 0, 0, 0, 0]])
+    s, xs, ok = air.coupled_authority(p, RHO, b, [[1, 0, 0, 0, 0, 0], [-1, 0, 0, 0, 0, 0]])
     # the reported authority is given by its valve positions (the numpy model at them)
+    assert ok.all()
     f = air.thruster_forces(np.asarray(xs[0]), RHO, p)
     assert_allclose(f[0] - f[1], s[0], rtol=1e-6)
+
+
+def test_coupled_authority_without_convergence_gives_valves_that_give_it_or_says_so(
+    plenum, monkeypatch
+):
+    # the searches stopped short. With no SLSQP iteration and one fixed-point pass the value
+    # is the guaranteed box's, which holds (Brouwer), and its valves come from the Gauss-Newton
+    # fallback; with one SLSQP iteration that step (pulled back onto B F = s d) beats the box
+    # (measured 1.56-1.76 times it). Either way the numpy model at the returned valves gives
+    # the reported wrench, as a converged row does. With no iteration at all no valve set is
+    # known: the value is the box's and every row says so (attained False, NaN valves)
+    # instead of reporting the neutral valves, which give nothing along any axis.
+    lim = build.plenum_limits(plenum)
+    p, rho = lim["params"], lim["rho"]
+    _, _, _, b = build.thruster_geometry(plenum)
+    dirs = np.vstack([np.eye(6), -np.eye(6)])
+    box = np.array([authority_along(b, lim["hi"], lim["lo"], d)[0] for d in dirs])
+    for maxiter in (0, 1):
+        s, x, ok = air.coupled_authority(p, rho, b, dirs, maxiter=maxiter, inverse_iterations=1)
+        assert ok.all() and np.all(s >= box * (1 - 1e-12))
+        if maxiter == 0:
+            assert_allclose(s, box, rtol=1e-12)
+        else:
+            assert np.all(s > 1.5 * box)
+        for k, d in enumerate(dirs):
+            w = b @ air.thruster_forces(x[k], rho, p)
+            assert_allclose(w, s[k] * d, rtol=0, atol=1e-8 * s[k])
+    stop = {"maxiter": 0, "inverse_iterations": 0, "restore_iterations": 0}
+    s0, x0, ok0 = air.coupled_authority(p, rho, b, dirs, **stop)
+    assert not ok0.any() and np.isnan(x0).all()
+    assert_allclose(s0, box, rtol=1e-12)
+    # the neutral valves (what was reported before) do not give it
+    neutral = b @ air.thruster_forces(lim["neutral_x"], rho, p)
+    assert np.all(np.abs(dirs @ neutral) < 0.01 * box)
+    # the summary and the report say so
+    import functools
+
+    from middeck.reporting.air_system import air_system_part
+
+    stopped = functools.partial(air.coupled_authority, **stop)
+    monkeypatch.setattr(air, "coupled_authority", stopped)
+    monkeypatch.setattr(build, "_AUTHORITY_CACHE", {})
+    monkeypatch.setattr(build, "_ATTAINED_CACHE", {})
+    assert_allclose(build.axis_authority(plenum), np.minimum(box[:6], box[6:]), rtol=1e-12)
+    assert rq.air_system(plenum)["authority_attained"] == [False] * 6
+    part = air_system_part(plenum, {}, lambda fig: "")
+    assert part["not_attained"][0] == "force x" and len(part["not_attained"]) == 6
+    monkeypatch.undo()
+    assert rq.air_system(plenum)["authority_attained"] == [True] * 6
 
 
 # --------------------------------------------------------------------------- runaway
@@ -353,6 +405,57 @@ def test_plenum_model_needs_an_air_system(capsys):
 
 # --------------------------------------------------------------------------- every command
 PLENUM = ["--set", 'thrusters.model="plenum"']
+
+
+def _iss_with_extra_thrusters(tmp_path, extra):
+    """The ISS air-system example with ``extra`` more thrusters on PM2 (copies of PM2-1.. with
+    new names, a centimetre further out each), written as a scenario file without the
+    preset's envelope."""
+    from middeck.scenario.loader import dump_toml
+
+    d = middeck.load_scenario(ISS_AIR).to_dict()
+    d.pop("envelope", None)  # its points include the design with no thruster failed
+    units = d["thrusters"]["units"]
+    pm2 = d["thrusters"]["air_system"]["modules"][1]
+    for i in range(extra):
+        u = dict(units[6 + i % 6])
+        u["name"] = f"PM2-x{i + 1}"
+        u["position_D_cm"] = [c + (1.0 if c >= 0 else -1.0) for c in u["position_D_cm"]]
+        units.append(u)
+        pm2["units"].append(u["name"])
+        pm2["open_area_m2"].append(pm2["open_area_m2"][i % 6])
+        pm2["nozzle_cd"].append(pm2["nozzle_cd"][i % 6])
+    d["thrusters"]["plenum_readings_g"] = list(d["thrusters"]["plenum_readings_g"]) + [1.0] * (
+        2 * extra
+    )
+    path = tmp_path / f"iss-{len(units)}.toml"
+    path.write_text(dump_toml(d))
+    return path, [u["name"] for u in units]
+
+
+def test_plenum_model_refuses_more_working_thrusters_than_its_corner_enumeration(tmp_path, capsys):
+    # the runaway enumerates the 2^W valve corners of the W working thrusters, up to
+    # air.MAX_CORNER_THRUSTERS = 16: a 17-thruster design with the plenum model is bad input
+    # (exit 2, one error line naming thrusters.model and the limit, nothing written); with one
+    # thruster failed (16 working) it is accepted, and so is the table model with all 17
+    assert air.MAX_CORNER_THRUSTERS == 16
+    path, names = _iss_with_extra_thrusters(tmp_path, 5)
+    assert len(names) == 17
+    out = tmp_path / "r"
+    argv = ["run", str(path), *PLENUM, "--duration", "1", "--out", str(out)]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error:") and err.count("\n") == 1
+    assert "thrusters.model" in err and "at most 16 working thrusters" in err and "17" in err
+    assert not out.exists()
+    assert main(["check", str(path)]) == 0  # the table model takes them
+    one_failed = f'thrusters.failed=["{names[-1]}"]'
+    assert main(["check", str(path), *PLENUM, "--set", one_failed]) == 0
+    capsys.readouterr()
+    # the core refuses the enumeration itself too, naming the limit
+    p = build.air_system_params(middeck.load_scenario(path))
+    with pytest.raises(ValueError, match="limited to 16"):
+        air.valve_corners(p)
 
 
 def test_survey_with_the_plenum_model(tmp_path):
