@@ -12,7 +12,8 @@ product by 1.0, a repeated cross product) and fuses the jets' Horner steps into 
 what docs/performance.md discusses. Not part of ``middeck bench`` (it times nothing).
 
 The cross-check of the hand count in docs/performance.md ("Flops of one run-step and the
-distance to peak"). It takes about a minute per 100 steps (pure Python with a counter).
+distance to peak"). It runs about 25 steps a second (pure Python with a counter), so the
+default, the preset's 4200 steps, takes about 3 minutes.
 """
 
 from __future__ import annotations
