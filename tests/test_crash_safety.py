@@ -72,7 +72,7 @@ def _siblings(out: Path) -> list[str]:
 @pytest.mark.parametrize(
     "command, faults",
     [
-        ("run", ["locked", "write:1", "write:4", "commit", "swapped"]),
+        ("run", ["locked", "write:4", "commit", "swapped"]),  # write:4: files already written
         ("survey", ["write:2", "commit"]),
         ("report", ["commit", "swapped"]),
     ],

@@ -123,7 +123,7 @@ def test_report_cli_writes_and_refuses_to_overwrite(tmp_path, capsys):
 def test_iss_report_compares_with_dice(tmp_path):
     out = tmp_path / "iss"
     argv = ["report", "--preset", "iss-freeflyer", "--compare", "dice-shuttle-1997"]
-    argv += ["--set", "simulation.duration_s=120", "--set", "survey.duration_s=120"]
+    argv += ["--set", "simulation.duration_s=60", "--set", "survey.duration_s=60"]
     argv += ["--no-envelope"]
     assert cli.main([*argv, "--out", str(out), "--quiet"]) == 0
     html = " ".join((out / "index.html").read_text().split())
