@@ -91,6 +91,7 @@ from scipy.optimize import brentq
 
 from .allocation import authority_along
 from .constants import INCH
+from .thruster import ppoly_interval
 
 RPM = 2.0 * math.pi / 60.0
 """[rad/s] one revolution per minute."""
@@ -1157,23 +1158,7 @@ FAN_Q_END, FAN_P_END, FAN_SLOPE_END, FAN_Q_PEAK, FAN_Q_FREE, FAN_W_REF, FAN_RHO_
 @nb.njit(cache=True, error_model="numpy")
 def ppoly_value(breaks, coef, x):
     """scipy-layout piecewise polynomial of any degree at scalar x (clamped to its breakpoints)."""
-    n = breaks.size - 1
-    if x <= breaks[0]:
-        i = 0
-        x = breaks[0]
-    elif x >= breaks[n]:
-        i = n - 1
-        x = breaks[n]
-    else:
-        lo, hi = 0, n
-        while hi - lo > 1:
-            mid = (lo + hi) // 2
-            if breaks[mid] <= x:
-                lo = mid
-            else:
-                hi = mid
-        i = lo
-    dx = x - breaks[i]
+    i, dx = ppoly_interval(breaks, x)
     v = 0.0
     for m in range(coef.shape[0]):
         v = v * dx + coef[m, i]
@@ -1183,16 +1168,7 @@ def ppoly_value(breaks, coef, x):
 @nb.njit(cache=True, error_model="numpy")
 def ppoly_value_slope(breaks, coef, x):
     """(value, derivative) of :func:`ppoly_value` at scalar x within the breakpoints."""
-    n = breaks.size - 1
-    x = min(max(x, breaks[0]), breaks[n])
-    lo, hi = 0, n
-    while hi - lo > 1:
-        mid = (lo + hi) // 2
-        if breaks[mid] <= x:
-            lo = mid
-        else:
-            hi = mid
-    dx = x - breaks[lo]
+    lo, dx = ppoly_interval(breaks, x)
     k = coef.shape[0]
     v = 0.0
     d = 0.0

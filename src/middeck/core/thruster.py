@@ -207,26 +207,29 @@ def pchip_arrays(p: PchipInterpolator) -> tuple[np.ndarray, np.ndarray]:
     return np.ascontiguousarray(p.x, dtype=float), np.ascontiguousarray(p.c, dtype=float)
 
 
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def ppoly_interval(breaks, x):
+    """``(i, x - breaks[i])``: the interval of sorted breakpoints holding scalar x, found by
+    bisection, with x clamped to ``[breaks[0], breaks[-1]]`` (the last interval at the end)."""
+    n = breaks.size - 1
+    if x <= breaks[0]:
+        return 0, 0.0
+    if x >= breaks[n]:
+        return n - 1, breaks[n] - breaks[n - 1]
+    lo, hi = 0, n
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if breaks[mid] <= x:
+            lo = mid
+        else:
+            hi = mid
+    return lo, x - breaks[lo]
+
+
 @nb.njit(cache=True, error_model="numpy")
 def ppoly_eval(breaks, coef, x):
     """Evaluate a scipy-layout piecewise cubic at scalar x, clamped to its breakpoints."""
-    n = breaks.size - 1
-    if x <= breaks[0]:
-        i = 0
-        x = breaks[0]
-    elif x >= breaks[n]:
-        i = n - 1
-        x = breaks[n]
-    else:
-        lo, hi = 0, n
-        while hi - lo > 1:
-            mid = (lo + hi) // 2
-            if breaks[mid] <= x:
-                lo = mid
-            else:
-                hi = mid
-        i = lo
-    dx = x - breaks[i]
+    i, dx = ppoly_interval(breaks, x)
     return ((coef[0, i] * dx + coef[1, i]) * dx + coef[2, i]) * dx + coef[3, i]
 
 
