@@ -208,6 +208,44 @@ def test_dev_zero_as_a_sweep_file_is_one_line(tmp_path, capsys):
     assert lines == ["error: /dev/zero: cannot read sweep file (not a regular file)"]
 
 
+def _bounded_cases(folder):
+    """Files named on the command line outside the corpus: (argv, key, phrase) for each."""
+    utf16 = folder / "env16.toml"
+    utf16.write_bytes("[envelope]\n".encode("utf-16"))
+    latin = folder / "samples.txt"
+    latin.write_bytes("0 0 0 1 0 0 # caf\xe9\n".encode("latin-1"))
+    big = folder / "big.toml"
+    with open(big, "wb") as f:  # sparse: 10 MB + 1 byte of zeros, no disk used
+        f.truncate(10_000_001)
+    txt = folder / "table.txt"
+    txt.write_text("valve_position_cm,reading_g\n0,1\n")
+    verify = ["verify", "--preset", "dice-shuttle-1997", "--quiet", "--envelope"]
+    return [
+        ([*verify, "/dev/zero"], "--envelope", "not a regular file"),
+        ([*verify, str(utf16)], "--envelope", "UTF-16"),
+        ([*verify, str(big)], "--envelope", "larger than 10 MB"),
+        ([*verify, str(folder)], "--envelope", "not a regular file"),
+        (["fit-air-system", "--table", "/dev/zero"], "--table", "must name a .csv file"),
+        (["fit-air-system", "--table", str(txt)], "--table", "must name a .csv file"),
+        (["airflow", "import", "/dev/zero"], "/dev/zero", "not a regular file"),
+        (["airflow", "import", str(latin)], str(latin), "not UTF-8"),
+    ]
+
+
+def test_files_named_on_the_command_line_are_read_with_bounds(tmp_path, capsys):
+    """--envelope, --table and airflow import's samples: the bounds of every text file."""
+    folder = tmp_path / "in"
+    folder.mkdir()
+    out_dir = tmp_path / "out"
+    out_dir.mkdir()
+    for argv, key, says in _bounded_cases(folder):
+        if argv[0] == "verify":
+            argv = [*argv, "--out", str(out_dir / "v")]
+        elif argv[0] == "airflow":
+            argv = [*argv, "--out", str(out_dir / "field.nc")]
+        check_rejected(argv, {"key": key, "says": says, "errors": 1}, out_dir, capsys)
+
+
 def test_a_utf8_byte_order_mark_is_accepted(tmp_path, capsys):
     p = tmp_path / "bom.toml"
     p.write_bytes(b"\xef\xbb\xbf" + SCENARIO.encode())

@@ -856,14 +856,9 @@ def cmd_fit_air_system(args):
 
     x = g = None
     if args.table is not None:
-        from .core.thruster import read_force_csv
+        from .scenario.loader import read_csv_table
 
-        try:
-            curve = read_force_csv(args.table)
-        except OSError as exc:
-            raise UsageError(f"{args.table}: cannot read ({exc.strerror})") from None
-        except ValueError as exc:
-            raise UsageError(f"{args.table}: {exc}") from None
+        curve = read_csv_table(args.table, None, "--table")  # bounded read; ScenarioError
         x, g = curve.position_m, ac.reading_of(curve.force_a_N)
     out = None
     if args.toml is not None:

@@ -83,15 +83,18 @@ def _number_rows(path, rows, ncol, what):
     return arr
 
 
+MAX_SAMPLE_FILE_BYTES = 1_000_000_000
+"""[bytes] the largest sample file ``airflow import`` reads (1 GB: some 20 million samples of
+text; the parsed samples take about as much memory again)."""
+
+
 def _read_text(path: Path) -> str:
+    from ..io.read import ReadError, read_text
+
     try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise AirflowError(f"{path}: cannot read ({exc.strerror})") from None
-    try:
-        return raw.decode("utf-8")
-    except UnicodeDecodeError:
-        raise AirflowError(f"{path}: not a text file (binary data)") from None
+        return read_text(path, "sample file", limit=MAX_SAMPLE_FILE_BYTES)
+    except ReadError as exc:
+        raise AirflowError(f"{path}: {exc}") from None
 
 
 def _velocity_columns(path, names: list[str]) -> tuple[list[int], list[int]]:
@@ -186,7 +189,7 @@ def read_csv(path: Path) -> list[Samples]:
 def read_samples(path: str | Path) -> list[Samples]:
     """The time steps in one file, by its suffix: ``.pcd``, ``.csv`` or text."""
     path = Path(path)
-    if not path.is_file():
+    if not path.exists():
         raise AirflowError(f"{path}: no such file")
     suffix = path.suffix.lower()
     if suffix == ".pcd":
@@ -452,7 +455,7 @@ def import_points(
                 for f in p.iterdir()
                 if f.suffix.lower() in (".pcd", ".csv", ".txt", ".dat", ".xyz")
             ]
-        elif p.is_file():
+        elif p.exists():  # a regular file, or refused by the bounded reader
             files.append(p)
         else:
             raise AirflowError(f"{p}: no such file or directory")

@@ -347,11 +347,12 @@ def _check_against(env: Envelope, scenario: Scenario) -> None:
 
 def load_file(path: str | Path, scenario: Scenario) -> Envelope:
     """An envelope from its own TOML file: an ``[envelope]`` table, or the file's top level."""
-    p = Path(path)
+    from ..io.read import ReadError, read_text
+
     try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError):
-        raise EnvelopeError("--envelope", f"cannot read {path}") from None
+        text = read_text(path, "envelope file")
+    except ReadError as exc:
+        raise EnvelopeError("--envelope", f"{path}: {exc}") from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
