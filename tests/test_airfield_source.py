@@ -315,6 +315,13 @@ def test_stop_mode_stops_the_run_with_its_fault(tmp_path, capsys):
     err_text = capsys.readouterr().err
     assert err_text.startswith("error: run 0 stopped at t = ") and len(err_text.splitlines()) == 1
     assert "air field" in err_text and not out.exists()
+    # `middeck run` the same: exit 3, one line, no folder (the thrusters off, so it drifts out)
+    argv[0] = "run"
+    argv += ["--set", "thrusters.enabled=false", "--duration", "150"]
+    assert cli.main(argv) == 3
+    err_text = capsys.readouterr().err
+    assert err_text.startswith("error: run 0 stopped at t = ") and len(err_text.splitlines()) == 1
+    assert "air field" in err_text and not out.exists()
 
 
 # --------------------------------------------------------------------------- replace and add

@@ -468,6 +468,7 @@ def cmd_run(args):
     from .io.atomic import write_json, write_netcdf
     from .plots.run import write_run_figures
     from .sim.run import simulate, summary_of, without_pid
+    from .engine.flyer import FAULT_LEFT_FIELD
     from .sim.survey import SimulationFault
 
     shown = Path(args.out)
@@ -475,8 +476,11 @@ def cmd_run(args):
         _note_compiling()
         ds = simulate(scenario, step=step, on_fault="truncate")
         summary = summary_of(ds)
-        if summary.get("status") == "non-finite":  # a numerical fault: nothing is written
-            raise SimulationFault(summary["fault"], summary["fault_time_s"], None, 1)
+        # a numerical fault, or a run that left the air field it was told to stop at (the
+        # model no longer holds): exit 3 and nothing written, as for a survey
+        code = {"non-finite": 1, "left the air field": FAULT_LEFT_FIELD}.get(summary.get("status"))
+        if code is not None:
+            raise SimulationFault(summary["fault"], summary["fault_time_s"], None, code)
         companion = None
         bare_scenario = without_pid(scenario) if step else None
         if bare_scenario is not None:
