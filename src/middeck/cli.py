@@ -465,10 +465,10 @@ def cmd_run(args):
     _check_step_target(scenario, step)
     build.loop_params(scenario, step)  # tuning errors surface before anything is written
 
+    from .engine.flyer import FAULT_LEFT_FIELD
     from .io.atomic import write_json, write_netcdf
     from .plots.run import write_run_figures
     from .sim.run import simulate, summary_of, without_pid
-    from .engine.flyer import FAULT_LEFT_FIELD
     from .sim.survey import SimulationFault
 
     shown = Path(args.out)
