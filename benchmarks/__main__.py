@@ -15,7 +15,7 @@ from pathlib import Path
 
 from .common import machine
 
-BENCHMARKS = ("B1", "B2", "B3", "B4", "B5")
+BENCHMARKS = ("B1", "B2", "B3", "B4", "B5", "B6")
 DEFAULT_OUT = "bench-results.json"
 
 
@@ -89,6 +89,17 @@ def judge(name: str, r: dict) -> tuple[bool | None, str]:
         return (
             wall < target,
             f"B5: verify on the DICE envelope in {wall:.0f} s (target < {target:g} s)",
+        )
+    if name == "B6":
+        ratio, target = (
+            _get(r, "closed_loop", "ratio_field_6_to_jets"),
+            _get(r, "closed_loop", "target_ratio"),
+        )
+        if ratio is None or target is None:
+            return None, "B6: not judged (no timing)"
+        return (
+            ratio <= target,
+            f"B6: air field (6 points) {ratio:.2f}x the analytic jets (target <= {target:g}x)",
         )
     return None, f"{name}: no target"
 

@@ -146,7 +146,7 @@ def test_bench_rejects_an_unknown_benchmark_and_writes_nothing(capsys, tmp_path,
     monkeypatch.chdir(tmp_path)
     code, _, err = run(capsys, "bench", "--only", "B9")
     assert code == 2
-    assert err.strip() == "error: --only: unknown benchmark B9; choose from B1, B2, B3, B4, B5"
+    assert err.strip() == "error: --only: unknown benchmark B9; choose from B1, B2, B3, B4, B5, B6"
     code, _, err = run(capsys, "bench", "--only", "B2", "--out", str(tmp_path))
     assert code == 2 and "is a directory" in err
     assert list(tmp_path.iterdir()) == []
@@ -184,3 +184,8 @@ def test_bench_judges_each_target():
     assert judge("B4", {"exponent_runs": 1.2, "exponent_steps": 0.94})[0] is False
     assert judge("B1", {"skipped": "no Basilisk"})[0] is None
     assert judge("B1", {"ratio": 33.6, "agree": True})[0] is True
+    assert judge("B6", {"closed_loop": {"ratio_field_6_to_jets": 1.4, "target_ratio": 2.0}})[0]
+    assert (
+        judge("B6", {"closed_loop": {"ratio_field_6_to_jets": 2.4, "target_ratio": 2.0}})[0]
+        is False
+    )
