@@ -315,7 +315,6 @@ def test_coupled_authority_without_convergence_gives_valves_that_give_it_or_says
     stopped = functools.partial(air.coupled_authority, **stop)
     monkeypatch.setattr(air, "coupled_authority", stopped)
     monkeypatch.setattr(build, "_AUTHORITY_CACHE", {})
-    monkeypatch.setattr(build, "_ATTAINED_CACHE", {})
     assert_allclose(build.axis_authority(plenum), np.minimum(box[:6], box[6:]), rtol=1e-12)
     assert rq.air_system(plenum)["authority_attained"] == [False] * 6
     part = air_system_part(plenum, {}, lambda fig: "")

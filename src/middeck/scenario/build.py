@@ -187,16 +187,12 @@ def allocation_map(s: Scenario) -> np.ndarray:
     return b
 
 
-_AUTHORITY_CACHE: dict[str, np.ndarray] = {}
-_ATTAINED_CACHE: dict[str, np.ndarray] = {}  # plenum model: authority with checked valves
+_AUTHORITY_CACHE: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+"""Per thruster, cabin and free-flyer settings: the (6,) axis authority, its (6,) attained flags."""
 
 
-def axis_authority(s: Scenario) -> np.ndarray:
-    """(6,) largest pure force [N] along x, y, z and torque [N m] about x, y, z, in D.
-
-    Available both ways along each axis (the smaller of + and -). A linear programme per axis
-    and sign; cached by the thruster, cabin and free-flyer settings.
-    """
+def _axis_authority_entry(s: Scenario) -> tuple[np.ndarray, np.ndarray]:
+    """(authority, attained) of :func:`axis_authority` and :func:`authority_attained`, cached."""
     import json
 
     from ..core.allocation import authority
@@ -206,15 +202,23 @@ def axis_authority(s: Scenario) -> np.ndarray:
     if key not in _AUTHORITY_CACHE:
         if len(_AUTHORITY_CACHE) > 256:
             _AUTHORITY_CACHE.clear()
-            _ATTAINED_CACHE.clear()
         if s.thrusters.model == "plenum":
             both, ok = _plenum_authority(s, np.vstack([np.eye(6), -np.eye(6)]))
-            _AUTHORITY_CACHE[key] = np.minimum(both[:6], both[6:])
-            _ATTAINED_CACHE[key] = ok[:6] & ok[6:]
+            entry = (np.minimum(both[:6], both[6:]), ok[:6] & ok[6:])
         else:
             lo, hi = thruster_bounds(s)
-            _AUTHORITY_CACHE[key] = authority(allocation_map(s), hi, lo)
-    return _AUTHORITY_CACHE[key].copy()
+            entry = (authority(allocation_map(s), hi, lo), np.ones(6, dtype=bool))
+        _AUTHORITY_CACHE[key] = entry
+    return _AUTHORITY_CACHE[key]
+
+
+def axis_authority(s: Scenario) -> np.ndarray:
+    """(6,) largest pure force [N] along x, y, z and torque [N m] about x, y, z, in D.
+
+    Available both ways along each axis (the smaller of + and -). A linear programme per axis
+    and sign; cached by the thruster, cabin and free-flyer settings.
+    """
+    return _axis_authority_entry(s)[0].copy()
 
 
 def authority_attained(s: Scenario) -> np.ndarray:
@@ -222,16 +226,7 @@ def authority_attained(s: Scenario) -> np.ndarray:
     valve positions checked to give it (:func:`middeck.core.air_system.coupled_authority`).
     False: the value is the guaranteed box's, which holds, but no valve set for it was found.
     Always True with the table model (a linear programme over fixed bounds)."""
-    import json
-
-    if s.thrusters.model != "plenum":
-        return np.ones(6, dtype=bool)
-    d = s.to_dict()
-    key = json.dumps([d["thrusters"], d["cabin"], d["freeflyer"]], sort_keys=True)
-    if key not in _ATTAINED_CACHE:  # cleared apart from the authority: compute both again
-        _AUTHORITY_CACHE.pop(key, None)
-    axis_authority(s)
-    return _ATTAINED_CACHE[key].copy()
+    return _axis_authority_entry(s)[1].copy()
 
 
 def _plenum_authority(s: Scenario, d) -> tuple[np.ndarray, np.ndarray]:
@@ -950,5 +945,5 @@ def plenum_limits(s: Scenario) -> dict:
 
 def clear_caches() -> None:
     """Forget the authorities and air-system limits kept per scenario (for timing a cold call)."""
-    for cache in (_AUTHORITY_CACHE, _ATTAINED_CACHE, _ALONG_CACHE, _PLENUM_CACHE):
+    for cache in (_AUTHORITY_CACHE, _ALONG_CACHE, _PLENUM_CACHE):
         cache.clear()
