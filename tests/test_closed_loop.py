@@ -227,6 +227,26 @@ def test_numerical_blow_up_stops_with_time_and_state(dice):
     assert e.value.time_s < 10
 
 
+def test_a_numerical_blow_up_exits_3_from_the_cli_and_writes_nothing(tmp_path, capsys):
+    from middeck import cli
+
+    out = tmp_path / "out"
+    argv = ["run", "--preset", "dice-shuttle-1997", "--out", str(out), "--duration", "20"]
+    for kv in (
+        "freeflyer.mass_kg=0.01",
+        "freeflyer.drag_area_m2=5.0",
+        "cabin.ventilation_C_m_s=[1.0, 0.0, 0.0]",
+        "control.enabled=false",
+        "cabin.box_min_C_m=[-1e308, -1e308, -1e308]",
+        "cabin.box_max_C_m=[1e308, 1e308, 1e308]",
+    ):
+        argv += ["--set", kv]
+    assert cli.main(argv) == 3
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: ") and "non-finite" in err[0]
+    assert not out.exists()
+
+
 def test_sensor_latency_and_noise_degrade_the_hold(dice, hold_run):
     base = summary_of(hold_run)["rms_position_error_m"]
     # 0.5 mm of sensor noise raises the RMS error about 25-fold, robustly over seeds; at 2 mm

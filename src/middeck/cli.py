@@ -465,9 +465,10 @@ def cmd_run(args):
     _check_step_target(scenario, step)
     build.loop_params(scenario, step)  # tuning errors surface before anything is written
 
-    from .engine.flyer import FAULT_LEFT_FIELD
+    from .engine.flyer import FAULT_LEFT_FIELD, FAULT_NONFINITE
     from .io.atomic import write_json, write_netcdf
     from .plots.run import write_run_figures
+    from .sim.batch import STATUS
     from .sim.run import simulate, summary_of, without_pid
     from .sim.survey import SimulationFault
 
@@ -478,8 +479,8 @@ def cmd_run(args):
         summary = summary_of(ds)
         # a numerical fault, or a run that left the air field it was told to stop at (the
         # model no longer holds): exit 3 and nothing written, as for a survey
-        code = {"non-finite": 1, "left the air field": FAULT_LEFT_FIELD}.get(summary.get("status"))
-        if code is not None:
+        code = {name: c for c, name in STATUS.items()}.get(summary.get("status"))
+        if code in (FAULT_NONFINITE, FAULT_LEFT_FIELD):
             raise SimulationFault(summary["fault"], summary["fault_time_s"], None, code)
         companion = None
         bare_scenario = without_pid(scenario) if step else None
