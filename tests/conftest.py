@@ -12,3 +12,10 @@ def dice():
 @pytest.fixture
 def rng():
     return np.random.default_rng(20261213)
+
+
+def pytest_collection_modifyitems(config, items):
+    # the browser pass is part of the slow tier (.ci/run runs it after the everyday tier)
+    for item in items:
+        if item.get_closest_marker("browser") is not None:
+            item.add_marker(pytest.mark.slow)

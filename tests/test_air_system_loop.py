@@ -484,6 +484,7 @@ def test_verify_with_the_plenum_model_ranges_over_the_air_system(tmp_path, capsy
     assert q["value"] < q["nominal"] * (1 - 1e-3), q
 
 
+@pytest.mark.slow
 def test_report_with_the_plenum_model(tmp_path):
     out = tmp_path / "r"
     argv = ["report", str(DICE_AIR), *PLENUM, "--no-envelope", "--quiet", "--out", str(out)]

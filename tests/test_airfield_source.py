@@ -387,6 +387,7 @@ record_every = 10
 """
 
 
+@pytest.mark.slow
 def test_every_command_works_with_a_field(iss_field, tmp_path, monkeypatch, capsys):
     # A scenario file names its field relative to its own folder; the commands run elsewhere.
     case = tmp_path / "case"

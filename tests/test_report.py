@@ -120,6 +120,7 @@ def test_report_cli_writes_and_refuses_to_overwrite(tmp_path, capsys):
     assert (out / "index.html").read_text() == "old"
 
 
+@pytest.mark.slow
 def test_iss_report_compares_with_dice(tmp_path):
     out = tmp_path / "iss"
     argv = ["report", "--preset", "iss-freeflyer", "--compare", "dice-shuttle-1997"]

@@ -490,6 +490,7 @@ def test_verify_of_the_example_includes_the_wheel_requirements(capsys, tmp_path)
     assert "wheel speed within its limit" in out
 
 
+@pytest.mark.slow
 def test_report_has_the_wheel_section(tmp_path):
     s = load_scenario(EXAMPLE, {"simulation.duration_s": 60.0, "survey.duration_s": 30.0})
     html = Path(middeck.report(s, tmp_path / "rep", envelope=False)).read_text()
