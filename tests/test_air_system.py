@@ -445,14 +445,84 @@ def test_iss_axis_maxima_against_astrobees_published_values(iss):
     assert 0.75 * 0.406 < got["-y"] < got["+y"]
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="Astrobee's simulator constants give 0.60-0.62 N along x, "
-    "29 % below the published 0.849 N (docs/air_system.md)",
+# Astrobee's propulsion model as nasa/astrobee states it (gnc/pmc/include/pmc/shared.h,
+# gnc/pmc/src/shared.cc, pmc_sim.cc; gnc/matlab/physical_props/
+# abp_astrobee_physical_properties_init.m; the table's construction in the Simulink blower model's
+# bpm_blower_propulsion_module_prep.m), written out here in SI so that the oracle below shares no
+# constant or function with middeck.
+AB_INCH = 0.0254  # [m]
+AB_RHO = 1.2  # [kg/m^3] gnc/pmc air_density (the Simulink parameters say 1.225)
+AB_OMEGA = 2800.0 * 2.0 * math.pi / 60.0  # [rad/s] fastest of the flight speeds 2000/2500/2800 rpm
+AB_D = 5.5 * AB_INCH  # [m] impeller outer diameter
+AB_H = 1.6742 * AB_INCH  # [m] impeller trailing-edge height
+AB_CP = (0.0825, 0.1278, -2.1758, 11.782, -45.013, 58.72)  # Cp(CQ), ascending powers [-]
+AB_CQ_MAX = 0.33319  # [-] largest CQ of the impeller data
+AB_CQ_STEP = 0.001  # [-] spacing of the CQ points the area -> Cdp table is built on
+AB_LEAK = (0.0044667, 0.0042273)  # [m^2] "zero thrust area" of PM1, PM2 (Cd included)
+AB_CD = (  # [-] discharge coefficients, nozzles 1-6 of PM1 and of PM2, "determined by test"
+    (0.914971062, 0.755778254, 0.940762925, 0.792109779, 0.92401881, 0.930319765),
+    (0.947114008, 0.764468916, 1.0, 0.90480943, 0.936555627, 0.893794766),
 )
-def test_iss_x_maximum_against_the_published_value(iss):
+AB_WIDTH = tuple(w * AB_INCH for w in (5.0, 5.0, 2.8, 2.8, 2.8, 2.8))  # [m] nozzles 1-6
+AB_INTAKE = 0.5154 * AB_INCH  # [m] nozzle intake height
+AB_FLAP = 0.5353 * AB_INCH  # [m] flap length (two flaps per nozzle)
+AB_OPEN = math.radians(79.91)  # [rad] theoretical fully open flap angle
+AB_BLOWS = (  # unit vector each nozzle blows along; its thrust on the robot is the opposite
+    ((1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, 1, 0), (0, 0, 1), (0, 0, -1)),
+    ((-1, 0, 0), (1, 0, 0), (0, -1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1)),
+)
+AB_THRUST_FACTOR = 1.25  # [-] thrust_error_scale_factor
+
+
+def _astrobee_pair_maxima():
+    """[N] Astrobee's force along +-x, +-y, +-z with its pushing nozzles fully open, others shut.
+
+    Per module: effective open area ``a = leak + sum Cd_i A_i`` [m^2]; Cdp from the area -> Cdp
+    table (``a_k = CQ_k D h / sqrt(2 Cp(CQ_k))``, ``Cdp_k = Cp(CQ_k)`` at CQ_k = 0, 0.001, ...,
+    linear in between, as pmc_sim's lookup); plenum pressure ``dp = rho w^2 D^2 Cdp`` [Pa];
+    nozzle thrust ``2 dp Cd_i^2 A_i 1.25`` [N]. The open area of a nozzle is
+    ``(h - L cos theta_open) 2 w`` [m^2].
+    """
+    cp = np.polynomial.Polynomial(AB_CP)
+    cq = np.arange(0.0, AB_CQ_MAX, AB_CQ_STEP)
+    table_area = cq * AB_D * AB_H / np.sqrt(2.0 * cp(cq))  # [m^2], increasing
+    table_cdp = cp(cq)  # [-]
+    # the table is Astrobee's: 334 entries, e.g. entries 100 and 300 of shared.cc (float32)
+    assert table_area.size == 334
+    assert_allclose(table_area[[100, 300]], [0.00147243857, 0.00865184888], rtol=1e-6)
+    assert_allclose(table_cdp[[100, 300]], [0.081389904, 0.0212163], rtol=1e-6)
+    a_open = (AB_INTAKE - AB_FLAP * math.cos(AB_OPEN)) * 2.0 * np.array(AB_WIDTH)  # [m^2]
+    out = {}
+    for k, axis in enumerate("xyz"):
+        for sign, tag in ((1, "+"), (-1, "-")):
+            force = 0.0
+            for m in range(2):
+                push = -np.array(AB_BLOWS[m], dtype=float)[:, k] * sign  # +1: pushes this way
+                area = np.where(push > 0.5, a_open, 0.0)
+                cd = np.array(AB_CD[m])
+                cdp = np.interp(AB_LEAK[m] + cd @ area, table_area, table_cdp)
+                dp = AB_RHO * AB_OMEGA**2 * AB_D**2 * cdp  # [Pa]
+                force += (2.0 * dp * cd**2 * area * AB_THRUST_FACTOR) @ push
+            out[tag + axis] = force
+    return out
+
+
+def test_iss_pair_maxima_against_astrobees_own_model(iss):
+    # Astrobee's own propulsion model gives about +x 620.0, -x 602.3, +y 394.0, -y 329.1,
+    # +z 479.9, -z 496.8 mN (the two nozzles per direction fully open, the others shut, at
+    # 2800 rpm and 1.2 kg/m^3). middeck's coupled operating point must give each within 0.5 mN.
+    want = _astrobee_pair_maxima()
     got = _axis_maxima(iss)
-    assert got["+x"] == pytest.approx(0.849, rel=0.05)
+    assert_allclose(
+        [want[k] for k in ("+x", "-x", "+y", "-y", "+z", "-z")],
+        [620.0e-3, 602.3e-3, 394.0e-3, 329.1e-3, 479.9e-3, 496.8e-3],
+        atol=0.05e-3,
+    )
+    for key, value in want.items():
+        assert got[key] == pytest.approx(value, abs=0.5e-3), key
+    # The published 0.849 N along x is not reached: it would take 85 Pa in both plenums, against
+    # the 64.3 and 60.7 Pa at which the blowers meet the open x nozzles (docs/air_system.md).
+    assert got["+x"] < 0.75 * 0.849
 
 
 # --------------------------------------------------------------------------- kernel vs numpy
