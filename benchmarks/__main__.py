@@ -37,12 +37,41 @@ def parse(argv=None) -> argparse.Namespace:
             f"choose from {', '.join(BENCHMARKS)}"
         )
     out = Path(args.out)
-    if out.is_dir():
-        raise ValueError(f"--out: {out} is a directory; give a file name")
     if not out.resolve().parent.is_dir():
         raise ValueError(f"--out: the folder of {out} does not exist")
+    from middeck.io.outfile import OutputFile, OutputFileError
+
+    try:  # a folder, a FIFO or device, a file middeck did not write: refused before anything runs
+        args.output = OutputFile(out, "benchmark results", is_results, replace_own=True)
+    except OutputFileError as exc:
+        raise ValueError(str(exc)) from None
     args.wanted = set(wanted)
     return args
+
+
+FORMAT = "middeck benchmarks"
+"""The ``format`` entry of a results file (files written before it carry ``machine`` and
+``middeck`` instead)."""
+
+
+def _read_results(path: Path) -> dict | None:
+    """The results object of a middeck results file, or None if it is not one."""
+    from middeck.io.read import ReadError, read_text
+
+    try:
+        data = json.loads(read_text(path, "results file"))
+    except (ReadError, ValueError, RecursionError):
+        return None
+    if not isinstance(data, dict):
+        return None
+    if data.get("format") == FORMAT or ("machine" in data and "middeck" in data):
+        return data
+    return None
+
+
+def is_results(path: Path) -> bool:
+    """True when ``path`` is a results file that the benchmarks wrote."""
+    return _read_results(path) is not None
 
 
 def _get(d, *keys):
@@ -113,14 +142,10 @@ def main(argv=None) -> int:
     wanted = args.wanted
     # a partial run updates its own entries and keeps the others, each stamped with its run
     out_path = Path(args.out)
-    results = {}
-    if out_path.exists():
-        try:
-            results = json.loads(out_path.read_text())
-        except (OSError, ValueError):
-            results = {}
+    results = (_read_results(out_path) or {}) if args.output.exists else {}
     import middeck
 
+    results["format"] = FORMAT
     stamp = {
         "date_utc": _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
         "machine": machine(),
@@ -169,8 +194,14 @@ def main(argv=None) -> int:
         if met is False:
             missed.append(name)
     from middeck.io.atomic import write_json
+    from middeck.io.outfile import OutputFileError
 
-    write_json(args.out, results)
+    try:
+        with args.output as out:  # locked; the target checked again, then replaced whole
+            write_json(out.path, results)
+    except OutputFileError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     print(f"wrote {args.out}")
     if missed:
         print(f"{', '.join(missed)} missed {'its' if len(missed) == 1 else 'their'} target")

@@ -867,17 +867,15 @@ def cmd_fit_air_system(args):
         x, g = curve.position_m, ac.reading_of(curve.force_a_N)
     out = None
     if args.toml is not None:
-        out = Path(args.toml)
-        if out.exists() and not args.force:
-            raise UsageError(f"--toml: {out} exists; use --force to overwrite")
-        if out.is_dir():
-            raise UsageError(f"--toml: {out} is a directory")
-        if out.exists() and not _starts_with(out, FIT_HEADER):
-            raise UsageError(
-                f"--toml: {out} was not written by middeck fit-air-system; --force replaces "
-                "only middeck's own output"
-            )
-        check_writable(out, "--toml")
+        from .io.outfile import OutputFile
+
+        out = OutputFile(
+            args.toml,
+            "a fitted air system",
+            lambda p: _starts_with(p, FIT_HEADER),
+            force=args.force,
+            option="--toml",
+        )
     cal = ac.fit_dice(x, g)
     state = "converged" if cal.success else "NOT converged"
     _say(f"DICE air system fitted to the Bus Mock-up ({state})")
@@ -906,13 +904,12 @@ def cmd_fit_air_system(args):
         f"open (IPM: about 10 m/s)"
     )
     if out is not None:
-        from .io.atomic import atomic_path
         from .scenario.loader import dump_toml
 
         text = FIT_HEADER + dump_toml({"thrusters": {"air_system": ac.dice_section(cal)}})
-        with atomic_path(out) as tmp:
-            tmp.write_text(text, encoding="utf-8")
-        _say(f"wrote {out}")
+        with out:
+            out.path.write_text(text, encoding="utf-8")
+        _say(f"wrote {args.toml}")
 
 
 COMMANDS = {
