@@ -28,19 +28,38 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+HOST_STATE = (
+    "orbit",
+    "host",
+    "disturbances.atmosphere",
+    "disturbances.drag",
+    "disturbances.srp",
+    "disturbances.gravity_gradient",
+)
+"""Scenario sections that set the host's motion (:func:`middeck.scenario.build.host_config`):
+its orbit, its body and attitude, the air it flies through and the loads that turn it."""
 
-@dataclass(frozen=True)
+
+@dataclass(frozen=True, kw_only=True)
 class Source:
     """One disturbance source.
 
     name : key in outputs (``force_<name>``, ``torque_<name>``) and in the scenario
-        (``disturbances.<name>.enabled``).
+        (``disturbances.<name>``, whose ``enabled`` switches it).
     label : short text for figures and tables.
     kind : ``apparent``, ``orbital``, ``real`` or ``inertial`` (module notes).
     host_caused : True when the host's motion is its cause (it vanishes for a host that is not
         pushed or turned).
     has_force, has_torque : which of the two the source can produce; the other is identically
         zero (force in C [N], torque about the CM in D [N m]).
+    reads : the scenario sections and values its value depends on, besides its own table
+        ``disturbances.<name>``, as dotted paths (``"cabin.density"`` is the cabin air's
+        density, set by ``cabin.pressure_psi`` and the reference values). Every cache of a part
+        of the disturbance is keyed by the reads of the sources in it
+        (:func:`middeck.scenario.keys.touching`); ``tests/test_architecture.py`` traces each
+        source's parameters and fails if one reads something it does not declare.
+    density_proportional : its value is proportional to the cabin air's density and depends on
+        the cabin through it only (the screening model computes it once and scales it).
     description : one line for documentation and dataset attributes.
     """
 
@@ -50,6 +69,8 @@ class Source:
     host_caused: bool
     has_force: bool
     has_torque: bool
+    reads: tuple[str, ...]
+    density_proportional: bool = False
     description: str
 
     force_frame = "C"
@@ -57,99 +78,129 @@ class Source:
     force_units = "N"
     torque_units = "N m"
 
+    @property
+    def table(self) -> str:
+        """Its scenario table, ``disturbances.<name>``."""
+        return f"disturbances.{self.name}"
+
 
 SOURCES: tuple[Source, ...] = (
     Source(
-        "drag",
-        "atmospheric drag (apparent)",
-        "apparent",
-        True,
-        True,
-        True,
-        "the host's drag deceleration and the angular acceleration its drag torque causes",
+        name="drag",
+        label="atmospheric drag (apparent)",
+        kind="apparent",
+        host_caused=True,
+        has_force=True,
+        has_torque=True,
+        reads=(*HOST_STATE, "freeflyer"),
+        description=(
+            "the host's drag deceleration and the angular acceleration its drag torque causes"
+        ),
     ),
     Source(
-        "srp",
-        "solar radiation pressure (apparent)",
-        "apparent",
-        True,
-        True,
-        True,
-        "the host's solar-pressure acceleration and the angular acceleration of its torque",
+        name="srp",
+        label="solar radiation pressure (apparent)",
+        kind="apparent",
+        host_caused=True,
+        has_force=True,
+        has_torque=True,
+        reads=(*HOST_STATE, "freeflyer"),
+        description=(
+            "the host's solar-pressure acceleration and the angular acceleration of its torque"
+        ),
     ),
     Source(
-        "gravity_gradient",
-        "host gravity-gradient torque (apparent)",
-        "apparent",
-        True,
-        True,
-        True,
-        "the host's angular acceleration under its gravity-gradient torque",
+        name="gravity_gradient",
+        label="host gravity-gradient torque (apparent)",
+        kind="apparent",
+        host_caused=True,
+        has_force=True,
+        has_torque=True,
+        reads=(*HOST_STATE, "freeflyer"),
+        description="the host's angular acceleration under its gravity-gradient torque",
     ),
     Source(
-        "host_rotation",
-        "host rotation off nominal (apparent)",
-        "apparent",
-        True,
-        True,
-        True,
-        "kinematics of the host's departure from its nominal rate: Coriolis, centripetal and "
-        "gyroscopic terms of d_omega = omega - omega_nominal",
+        name="host_rotation",
+        label="host rotation off nominal (apparent)",
+        kind="apparent",
+        host_caused=True,
+        has_force=True,
+        has_torque=True,
+        reads=(*HOST_STATE, "freeflyer"),
+        description=(
+            "kinematics of the host's departure from its nominal rate: Coriolis, centripetal and "
+            "gyroscopic terms of d_omega = omega - omega_nominal"
+        ),
     ),
     Source(
-        "orbital_offset",
-        "orbital offset",
-        "orbital",
-        False,
-        True,
-        True,
-        "tidal gravity and the nominal orbital rotation of the cabin (Clohessy-Wiltshire)",
+        name="orbital_offset",
+        label="orbital offset",
+        kind="orbital",
+        host_caused=False,
+        has_force=True,
+        has_torque=True,
+        reads=(*HOST_STATE, "freeflyer"),
+        description=(
+            "tidal gravity and the nominal orbital rotation of the cabin (Clohessy- Wiltshire)"
+        ),
     ),
     Source(
-        "flyer_gravity_gradient",
-        "free-flyer gravity-gradient torque",
-        "real",
-        False,
-        False,
-        True,
-        "the gravity-gradient torque on the free-flyer itself, 3 n^2 c x (I c)",
+        name="flyer_gravity_gradient",
+        label="free-flyer gravity-gradient torque",
+        kind="real",
+        host_caused=False,
+        has_force=False,
+        has_torque=True,
+        reads=(*HOST_STATE, "freeflyer"),
+        description="the gravity-gradient torque on the free-flyer itself, 3 n^2 c x (I c)",
     ),
     Source(
-        "flyer_gyroscopic",
-        "free-flyer gyroscopic (own rotation)",
-        "inertial",
-        False,
-        False,
-        True,
-        "the free-flyer's own Euler term -omega_DC x I omega_DC of its rotation in the cabin",
+        name="flyer_gyroscopic",
+        label="free-flyer gyroscopic (own rotation)",
+        kind="inertial",
+        host_caused=False,
+        has_force=False,
+        has_torque=True,
+        reads=("freeflyer",),
+        description=(
+            "the free-flyer's own Euler term -omega_DC x I omega_DC of its rotation in the cabin"
+        ),
     ),
     Source(
-        "air_jets",
-        "cabin air jets",
-        "real",
-        False,
-        True,
-        True,
-        "momentum of the cabin's locker-fan and vent jets intercepted by the free-flyer",
+        name="air_jets",
+        label="cabin air jets",
+        kind="real",
+        host_caused=False,
+        has_force=True,
+        has_torque=True,
+        reads=("host", "freeflyer", "cabin.density", "simulation.jet_update"),
+        density_proportional=True,
+        description=(
+            "momentum of the cabin's locker-fan and vent jets intercepted by the free-flyer"
+        ),
     ),
     Source(
-        "cabin_drag",
-        "cabin-air drag",
-        "real",
-        False,
-        True,
-        False,
-        "the free-flyer's drag in the cabin air (still or ventilated)",
+        name="cabin_drag",
+        label="cabin-air drag",
+        kind="real",
+        host_caused=False,
+        has_force=True,
+        has_torque=False,
+        reads=("freeflyer", "cabin.density", "cabin.ventilation_C_m_s"),
+        description="the free-flyer's drag in the cabin air (still or ventilated)",
     ),
     Source(
-        "air_field",
-        "cabin air field (CFD or measured)",
-        "real",
-        False,
-        True,
-        True,
-        "the free-flyer's drag in a gridded cabin air field (CFD or measured), summed over its "
-        "shell points",
+        name="air_field",
+        label="cabin air field (CFD or measured)",
+        kind="real",
+        host_caused=False,
+        has_force=True,
+        has_torque=True,
+        reads=("host", "freeflyer", "cabin", "simulation.duration_s", "survey.duration_s"),
+        description=(
+            "the free-flyer's drag in a gridded cabin air field (CFD or measured), summed over its "
+            "shell points"
+        ),
     ),
 )
 """Every disturbance source, in kernel order."""

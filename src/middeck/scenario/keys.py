@@ -71,3 +71,53 @@ def deep_merge(base: dict, top: dict) -> dict:
         else:
             out[k] = copy.deepcopy(v)
     return out
+
+
+DERIVED: dict[str, tuple[str, ...]] = {
+    "cabin.density": (
+        "cabin.pressure_psi",
+        "cabin.reference_pressure_psi",
+        "cabin.reference_density_kg_m3",
+    ),
+}
+"""Values that a part may declare it reads (:attr:`middeck.core.sources.Source.reads`) which are
+computed from settings: each with the settings it is computed from."""
+
+
+def _under(key: str, path: str) -> bool:
+    """True when the dotted ``key`` and ``path`` overlap: one is the other or lies inside it
+    (list indices are part of the path: ``host.surfaces[2].area_m2`` lies in ``host.surfaces``)."""
+    if key == path:
+        return True
+    return key.startswith((path + ".", path + "[")) or path.startswith((key + ".", key + "["))
+
+
+def expand_reads(reads) -> tuple[str, ...]:
+    """The settings a list of reads stands for: derived values replaced by their settings."""
+    out: list[str] = []
+    for r in reads:
+        for p in DERIVED.get(r, (r,)):
+            if p not in out:
+                out.append(p)
+    return tuple(out)
+
+
+def touching(overrides: dict[str, Any], reads) -> tuple:
+    """A cache key: the overrides that can change something read at ``reads``, sorted.
+
+    ``overrides`` are dotted keys relative to one base scenario; ``reads`` are dotted paths of
+    what a part reads (sections, values or the derived values of :data:`DERIVED`). Two override
+    sets with the same key give a part that reads only ``reads`` the same inputs.
+    """
+    paths = expand_reads(reads)
+    return tuple(
+        sorted((k, _frozen(v)) for k, v in overrides.items() if any(_under(k, p) for p in paths))
+    )
+
+
+def _frozen(v):
+    if isinstance(v, dict):
+        return tuple(sorted((k, _frozen(x)) for k, x in v.items()))
+    if isinstance(v, list | tuple):
+        return tuple(_frozen(x) for x in v)
+    return v

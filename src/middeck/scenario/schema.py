@@ -1729,6 +1729,19 @@ class Scenario(Section):
         return _wheels_fit(self)
 
     @model_validator(mode="after")
+    def _gyroscopic_with_wheels(self):
+        # The body's Euler term is -omega x (I omega + h): the rigid body's part and the wheels'
+        # part of one momentum. Without the first the two are not a body (momentum drifts).
+        if self.wheels.enabled and not self.disturbances.flyer_gyroscopic.enabled:
+            raise _KeyedError(
+                "disturbances.flyer_gyroscopic.enabled",
+                "must be true while wheels.enabled is true: the Euler term -omega x (I omega + h) "
+                "of a body with wheels keeps its rigid and wheel parts together (switch the "
+                "wheels off to study the free-flyer without its own gyroscopic term)",
+            )
+        return self
+
+    @model_validator(mode="after")
     def _jets_outside(self):
         jets = self.disturbances.air_jets
         r = self.freeflyer.radius_m

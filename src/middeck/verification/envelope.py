@@ -35,6 +35,8 @@ from typing import Any
 
 import numpy as np
 
+from ..core.sources import HOST_STATE
+from ..scenario.keys import touching
 from ..scenario.loader import ScenarioError
 from ..scenario.schema import Scenario
 
@@ -49,15 +51,6 @@ SETTINGS = {
 }
 """Envelope settings: (type, low, high, default, meaning)."""
 
-HOST_PREFIXES = (
-    "orbit.",
-    "host.",
-    "disturbances.drag.",
-    "disturbances.srp.",
-    "disturbances.gravity_gradient.",
-    "disturbances.atmosphere.",
-)
-"""Keys that change the host's motion; the others change only the free-flyer's side."""
 
 FANS_KEY = "disturbances.air_jets.fans_on"
 
@@ -92,7 +85,10 @@ class Dimension:
 
     @property
     def host_side(self) -> bool:
-        return self.key.startswith(HOST_PREFIXES) or self.key == "host.attitude"
+        """True when the key changes the host's motion (:data:`middeck.core.sources.HOST_STATE`):
+        the search treats those dimensions as the outer ones; the others change only the
+        free-flyer's side. (What each cached part reads is declared apart, by its sources.)"""
+        return bool(touching({self.key: None}, HOST_STATE))
 
     @property
     def width(self) -> int:

@@ -3,10 +3,18 @@
 With the free-flyer held at home, at rest and aligned with the cabin, its disturbance is a sum
 over sources (MODEL.md section 10; :mod:`middeck.core.sources`):
 
-* the host's part (apparent forces and torques, orbital offset, the free-flyer's own gravity
-  gradient, cabin drag in the ventilation), a time series from one host propagation;
+* the host's part: every source but the jets and the ventilation's drag (the apparent forces
+  and torques, the orbital offset, the free-flyer's own gravity gradient, and an air field's drag
+  at home, which follows the field in time), a time series from one host propagation;
+* the ventilation's drag, a constant;
 * the jets' part, a constant per fan (the jets do not depend on the host), proportional to the
   cabin air density, as the thrusters' authority is.
+
+Each part is cached by what it reads: the tables and declared reads of its sources
+(:attr:`middeck.core.sources.Source.reads`), matched against a point's overrides by
+:func:`middeck.scenario.keys.touching`. An air field reads the cabin (its drag scales with the
+density and, combined with the ventilation, uses it), so the host's part is recomputed for each
+cabin pressure when a field is on.
 
 So for an axis e and a sign, the peak over time of the total along e is the host's peak plus the
 fixed fans' sum plus, over the optional fans (the envelope's ``subset_of``), exactly the positive
@@ -20,8 +28,8 @@ Assumptions and limitations
   differs from the screened one by the change of the jets over that motion.
 * The screened peak uses the host series at ``screen_dt_s`` (1 s by default); the closed-loop
   hold samples every step.
-* The air field (``disturbances.air_field``) is not screened: its share enters through the
-  closed-loop confirmation only.
+* An air field is screened at home, at rest: its drag over the shell at the home point, in
+  time. The closed loop samples it along the free-flyer's path.
 """
 
 from __future__ import annotations
@@ -31,6 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..core import sources as src
 from ..engine.flyer import (
     FAULT_NONE,
     allocate_records,
@@ -40,6 +49,7 @@ from ..engine.flyer import (
 )
 from ..engine.host import propagate_host
 from ..scenario import build
+from ..scenario.keys import touching
 from ..scenario.schema import Scenario
 from ..sim import requirements as rq
 
@@ -172,37 +182,32 @@ def directional_margin(b: np.ndarray, lo: np.ndarray, hi: np.ndarray, w: np.ndar
     return max(float(res.x[-1]), 0.0) if res.status == 0 else 0.0
 
 
-NOT_HOST = (
-    "disturbances.air_jets.",
-    "disturbances.cabin_drag.",
-    "cabin.",
-    "thrusters.",
-    "allocation.",
-    "control.",
-    "sensor.",
-    "requirements.",
-    "wheels.",
-)
-"""Override prefixes that cannot change the host's part at home (every other key may)."""
-JET_KEYS = ("disturbances.air_jets.", "freeflyer.")
-THRUSTER_KEYS = ("thrusters.", "freeflyer.", "requirements.")
-CABIN_KEYS = ("cabin.", "freeflyer.", "disturbances.cabin_drag.")
+AUTHORITY_READS = ("thrusters", "freeflyer", "requirements", "allocation", "cabin.density")
+"""What the thrusters' authority and runaway read (:func:`middeck.scenario.build.axis_authority`,
+:func:`middeck.sim.requirements.runaway`); both are proportional to the cabin air's density."""
+
+JETS = src.BY_NAME["air_jets"]
+CABIN_DRAG = src.BY_NAME["cabin_drag"]
+AT_HOME = tuple(s for s in src.SOURCES if s.name not in (JETS.name, CABIN_DRAG.name))
+"""The sources of the host's part: every source but the jets and the ventilation's drag, which
+the screen computes apart (the jets per fan, for the exact subset)."""
 
 
-def _hashable(v):
-    return tuple(_hashable(x) for x in v) if isinstance(v, list | tuple) else v
+def _reads(sources) -> tuple[str, ...]:
+    out: list[str] = []
+    for s in sources:
+        for r in (s.table, *s.reads):
+            if r not in out:
+                out.append(r)
+    return tuple(out)
 
 
-def _part(overrides: dict, include=None, exclude=None) -> tuple:
-    """A cache key: the overrides whose keys start with ``include`` and not with ``exclude``."""
-    return tuple(
-        sorted(
-            (k, _hashable(v))
-            for k, v in overrides.items()
-            if (include is None or k.startswith(include))
-            and (exclude is None or not k.startswith(exclude))
-        )
-    )
+HOST_READS = _reads(AT_HOME)
+"""What the host's part reads: the tables and the declared reads of its sources."""
+JET_READS = tuple(r for r in _reads([JETS]) if r != "cabin.density")
+"""What the jets read besides the density, to which they are proportional (MODEL.md 13)."""
+CABIN_READS = _reads([CABIN_DRAG])
+AUTHORITY_KEY_READS = tuple(r for r in AUTHORITY_READS if r != "cabin.density")
 
 
 class _Lazy:
@@ -261,7 +266,7 @@ class Screen:
     def host_part(self, overrides: dict) -> tuple[np.ndarray, np.ndarray]:
         """(t (T,), (T, 6)) the host's part at home: every enabled source but the jets and the
         cabin drag, from middeck's own kernel holding the free-flyer at home."""
-        key = _part(overrides, exclude=NOT_HOST)
+        key = touching(overrides, HOST_READS)
         if key not in self._host:
             if len(self._host) > 4096:
                 self._host.clear()
@@ -304,7 +309,7 @@ class Screen:
 
     def jet_part(self, overrides: dict, s: Scenario) -> tuple[np.ndarray, np.ndarray, tuple]:
         """(fixed (6,), optional (F, 6), optional names) of the jets at home, at s's density."""
-        key = _part(overrides, include=JET_KEYS)
+        key = touching(overrides, JET_READS)
         rho = s.cabin.density
         if key not in self._jets:
             if len(self._jets) > 1024:
@@ -336,7 +341,7 @@ class Screen:
 
     def authority(self, overrides: dict, s: Scenario) -> tuple[np.ndarray, dict, tuple]:
         """(authority (6,), runaway dict, (B, lo, hi)) at s's density."""
-        key = _part(overrides, include=THRUSTER_KEYS)
+        key = touching(overrides, AUTHORITY_KEY_READS)
         scale = s.cabin.density / s.cabin.reference_density_kg_m3
         if key not in self._auth:
             ref = fast_apply(s, {"cabin.pressure_psi": s.cabin.reference_pressure_psi})
@@ -362,9 +367,9 @@ class Screen:
         """(t, host, fixed, optional, names, peaks) of a point; cached, since points that differ
         only in the thrusters (a failed nozzle, ...) share their disturbance."""
         key = (
-            _part(overrides, exclude=NOT_HOST),
-            _part(overrides, include=JET_KEYS),
-            _part(overrides, include=CABIN_KEYS),
+            touching(overrides, HOST_READS),
+            touching(overrides, JET_READS),
+            touching(overrides, (*CABIN_READS, "cabin.density")),
         )
         if key not in self._dist:
             if len(self._dist) > 8192:
