@@ -10,6 +10,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import middeck
@@ -123,3 +124,59 @@ def test_wheels_without_the_flyers_gyroscopic_term_are_refused():
         )
     msg = str(e.value)
     assert "disturbances.flyer_gyroscopic.enabled" in msg and "wheels.enabled" in msg
+
+
+BELLY_FORWARD = {"forward_surface": 4, "earth_surface": 2}  # thesis figure 3.2
+
+
+def _small_envelope() -> dict:
+    """DICE belly forward, every value discrete, so that 16 points are the whole envelope."""
+    return {
+        "seeds": 1,
+        "confirm": 2,
+        "step": "",
+        "screen_dt_s": 2.0,
+        "orbit.altitude_km": [200.0, 300.0],
+        "orbit.noon_time_s": [0.0, 5100.0],
+        "cabin.pressure_psi": [10.2, 14.7],
+        "disturbances.air_jets.model": ["momentum", "heald1997"],
+        "host.attitude": [BELLY_FORWARD],
+    }
+
+
+def test_the_reported_worst_margin_is_no_better_than_an_exhaustive_screen(dice):
+    # The envelope's worst point leaves the cabin box in closed loop, so its confirmed margin is
+    # measured only until the stop. The verdict must still be no better than the exhaustive
+    # screen's minimum over every point (1e-3 relative), and say where its value comes from.
+    env = _small_envelope()
+    res = middeck.verify(dice, env, workers=1)
+    screen = Screen(dice.model_copy(update={"envelope": None}), env["screen_dt_s"])
+    truth: dict[str, float] = {}
+    for alt in env["orbit.altitude_km"]:
+        for noon in env["orbit.noon_time_s"]:
+            for psi in env["cabin.pressure_psi"]:
+                for jets in env["disturbances.air_jets.model"]:
+                    ov = {
+                        "orbit.altitude_km": alt,
+                        "orbit.noon_time_s": noon,
+                        "cabin.pressure_psi": psi,
+                        "disturbances.air_jets.model": jets,
+                        "host.attitude.forward_surface": 4,
+                        "host.attitude.earth_surface": 2,
+                    }
+                    vals, _, _ = screen.values(ov)
+                    for k, v in vals.items():
+                        if k.startswith("margin_"):
+                            truth[k] = min(truth.get(k, np.inf), v)
+    by_key = {r.key: r for r in res.requirements}
+    for key, lowest in truth.items():
+        r = by_key[key]
+        assert r.value <= lowest * (1 + 1e-3), (key, r.value, lowest, r.basis)
+    fx = by_key["margin_force_x"]
+    assert fx.value < 1.0 and not res.ok  # DICE fails along x, belly forward at 200 km
+    # the case this guards: the confirmation at the worst point left the box, and its value up
+    # to the stop was better than the screen's; the verdict says so
+    assert fx.cut_short and fx.confirmed > fx.value and fx.basis == "screened"
+    assert "cut short" in fx.basis_text() and "screened" in res.text()
+    d = fx.to_dict()
+    assert d["basis"] == "screened" and d["cut_short"] and d["confirmed"] > d["value"]

@@ -106,6 +106,44 @@ def _limit(req: Requirement, scenario: Scenario, step: dict | None) -> float:
     return t_lim if req.key == "step_settling" else over_lim
 
 
+def _stop_words(fault: str) -> str:
+    """``"stopped at t = 297.4 s (the free-flyer left the cabin box)"`` from a fault line."""
+    import re
+
+    m = re.search(r"stopped at t = (\S+) s: ([^;(]*)", fault)
+    return f"stopped at t = {m.group(1)} s ({m.group(2).strip()})" if m else fault
+
+
+DETERMINISTIC = (*SCREENED, "margin_direction")
+"""Requirements that the deterministic disturbance sets, which the screening model evaluates: each
+reports the worse of its screened and its confirmed worst (:func:`_never_better_than_screened`)."""
+
+
+def _never_better_than_screened(r: RequirementResult) -> RequirementResult:
+    """The requirement with the worse of its screened and confirmed worst as its value.
+
+    A closed-loop run measures a margin only until it stops: one that leaves the cabin box early
+    misses the disturbance's later growth, and its margin is better than the envelope's truth.
+    The screening model sees the whole run at the same point, so the verdict takes the worse of
+    the two (``basis`` says which) and keeps the confirmed value beside it.
+    """
+    if r.screened is None or not math.isfinite(r.screened):
+        return r
+    if r.value is None:
+        worse = True
+    else:
+        worse = r.screened > r.value if r.sense == "<=" else r.screened < r.value
+    if worse:
+        r.value, r.point, r.seed, r.step, r.basis = (
+            r.screened,
+            r.screened_point,
+            None,
+            None,
+            "screened",
+        )
+    return r
+
+
 def set_lines(overrides: dict, seed: int | None = None, step: dict | None = None) -> list[str]:
     """The ``middeck run`` options that rerun a point (its seed and step, where they matter)."""
     out = []
@@ -137,6 +175,10 @@ class RequirementResult:
     seed: int | None = None  # the noise seed of the worst run
     step: dict | None = None  # the step of the worst run (a step requirement)
     where: str = ""  # where the value comes from, when not an envelope point (a sweep's run)
+    basis: str = "confirmed"  # "confirmed" (closed loop) or "screened" (the screening model)
+    confirmed: float | None = None  # the worst closed-loop value (when the basis is screened)
+    confirmed_point: dict = field(default_factory=dict)
+    cut_short: str = ""  # the fault line of the run that gave the confirmed value, if it stopped
 
     def rerun(self) -> list[str]:
         return set_lines(self.point, self.seed, self.step)
@@ -179,7 +221,28 @@ class RequirementResult:
             "screened": num(self.screened),
             "screened_point": self.screened_point,
             "nominal": num(self.nominal),
+            "basis": self.basis,
+            "confirmed": num(self.confirmed),
+            "confirmed_point": self.confirmed_point,
+            "cut_short": self.cut_short if self.short else None,
         }
+
+    @property
+    def short(self) -> bool:
+        """The confirmed value comes from a run that stopped before its end (a requirement that
+        counts such runs, ``station_kept``, is not itself cut short)."""
+        return bool(self.cut_short) and self.key != "station_kept"
+
+    def basis_text(self) -> str:
+        """Where the value comes from, when that needs saying ("" for a whole closed-loop run)."""
+        fmt = rq.Check(self.key, self.name, self.confirmed, self.limit, self.sense, self.unit)
+        if self.basis == "screened":
+            conf = "none" if self.confirmed is None else fmt.value_text()
+            short = " in a run cut short" if self.short else ""
+            return f"screened at home over the whole run; the closed loop confirmed {conf}{short}"
+        if self.short:
+            return f"from a run cut short: its value up to the stop, {_stop_words(self.cut_short)}"
+        return ""
 
 
 @dataclass
@@ -244,9 +307,14 @@ class VerifyResult:
         for r in self.requirements:
             c = r.check()
             state = "ok" if c.ok else ("FAIL" if r.gating else "missed (design target)")
-            lines.append(f"  {r.name:<48} {c.value_text():>14}  limit {c.limit_text():<12} {state}")
+            flag = {"screened": "  [screened]"}.get(r.basis, "  [cut short]" if r.short else "")
+            lines.append(
+                f"  {r.name:<48} {c.value_text():>14}  limit {c.limit_text():<12} {state}{flag}"
+            )
             if not c.ok or r is self.verdict_requirement():
                 lines.append(f"      where: {' '.join(r.rerun()) or 'the nominal case'}")
+                if r.basis_text():
+                    lines.append(f"      ({r.basis_text()})")
         lines.append(self.headline())
         return "\n".join(lines)
 
@@ -360,33 +428,35 @@ def verify(
             limit = _limit(r, p.scenario or base, step)
             c = rq.Check(r.key, r.name, v[r.key], limit, r.sense, r.unit)
             if worst is None or c.slack < worst[0]:
-                kind = v.get(f"kind_{r.key}")
-                worst = (c.slack, v[r.key], limit, p.overrides, v.get(f"seed_{r.key}"), kind)
+                kind, stop = v.get(f"kind_{r.key}"), v.get(f"stop_{r.key}", "")
+                worst = (c.slack, v[r.key], limit, p.overrides, v.get(f"seed_{r.key}"), kind, stop)
         screened, screened_point = None, {}
-        if r.key in SCREENED or r.key == "margin_direction":
+        if r.key in DETERMINISTIC:
             cands = result.candidates.get(r.key) or []
             if cands:
                 screened, screened_point = cands[0].value, cands[0].overrides
         nom = values[plist.index(points[nominal])].get(r.key)
         if worst is None:
-            worst = (0.0, None, _limit(r, base, step), {}, None, None)
-        reqs.append(
-            RequirementResult(
-                r.key,
-                r.name,
-                r.sense,
-                r.unit,
-                r.gating,
-                worst[2],
-                worst[1],
-                worst[3],
-                screened,
-                screened_point,
-                nom,
-                worst[4],
-                step if worst[5] == "step" else None,
-            )
+            worst = (0.0, None, _limit(r, base, step), {}, None, None, "")
+        res = RequirementResult(
+            r.key,
+            r.name,
+            r.sense,
+            r.unit,
+            r.gating,
+            worst[2],
+            worst[1],
+            worst[3],
+            screened,
+            screened_point,
+            nom,
+            worst[4],
+            step if worst[5] == "step" else None,
+            confirmed=worst[1],
+            confirmed_point=worst[3],
+            cut_short=worst[6],
         )
+        reqs.append(_never_better_than_screened(res))
     seconds = {
         "search": round(t_search, 2),
         "confirm": round(t_confirm, 2),

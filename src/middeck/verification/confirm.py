@@ -115,14 +115,18 @@ def fly(
 
 
 def _worst(runs, value_of, larger_is_worse: bool):
-    """(value, seed, kind) of the worst run by ``value_of(run)``; (None, None, None) if none."""
-    best = (None, None, None)
+    """(value, seed, kind, stop) of the worst run by ``value_of(run)``; Nones if there is none.
+
+    ``stop`` is the fault line of a run that stopped before its end (it left the cabin box or the
+    air field, or went non-finite), whose values are those up to its stop; "" for a whole run.
+    """
+    best = (None, None, None, "")
     for r in runs:
         v = value_of(r)
         if v is None:
             v = math.inf if larger_is_worse else -math.inf
         if best[0] is None or (v > best[0] if larger_is_worse else v < best[0]):
-            best = (v, r[1], r[0])
+            best = (v, r[1], r[0], r[4] if r[3] != 0 else "")
     return best
 
 
@@ -132,7 +136,8 @@ def measured(point: Point) -> dict:
     Returns, for each of ``margin_force_x`` .. ``margin_torque_z``, ``margin_direction``,
     ``runaway_energy``, ``peak_speed``, ``hold_rms``, ``station_kept`` (runs that left the
     cabin box), ``step_settling`` and ``step_overshoot``, its worst value and, under
-    ``seed_<key>`` and ``kind_<key>``, the seed and the run kind (hold or step) that gave it;
+    ``seed_<key>`` and ``kind_<key>``, the seed and the run kind (hold or step) that gave it,
+    and under ``stop_<key>`` the fault line of that run if it stopped before its end ("" if not);
     plus ``fault`` (the first non-finite fault) and ``left`` (the first run that left the box).
     Margins and errors of a run that stopped are those up to its stop; a step that did not
     settle has an infinite settling time. With wheels enabled also ``wheel_speed`` (the largest
@@ -149,8 +154,9 @@ def measured(point: Point) -> dict:
             out["left"] = fault
 
     def put(key, runs, value_of, larger_is_worse):
-        v, seed, kind = _worst(runs, value_of, larger_is_worse)
+        v, seed, kind, stop = _worst(runs, value_of, larger_is_worse)
         out[key], out[f"seed_{key}"], out[f"kind_{key}"] = v, seed, kind
+        out[f"stop_{key}"] = stop
 
     for i, key in enumerate(f"margin_{k}_{a}" for k in ("force", "torque") for a in "xyz"):
         part = "force" if i < 3 else "torque"
