@@ -244,6 +244,7 @@ def test_time_to_dump_a_full_wheel_from_the_pure_torque_authority(fraction):
         {
             **all_off(),
             **NO_NOISE,
+            "disturbances.flyer_gyroscopic.enabled": True,  # a body with wheels needs it
             "simulation.duration_s": 30.0,
             "wheels.experiment.terms": [],
             "wheels.units[2].initial_speed_rad_s": 628.3,
@@ -291,6 +292,7 @@ def test_impulse_form_spreads_the_dump_under_its_on_fraction_cap():
         {
             **all_off(),
             **NO_NOISE,
+            "disturbances.flyer_gyroscopic.enabled": True,  # a body with wheels needs it
             "simulation.duration_s": 12.0,
             "wheels.experiment.terms": [],
             "wheels.units[2].initial_speed_rad_s": 300.0,
@@ -566,3 +568,72 @@ def test_wheels_in_a_turning_cabin_conserve_the_inertial_momentum():
     h_C = np.einsum("tjk,tk->tj", dcm_CD, h_D)
     assert np.abs(ds.angular_velocity.values).max() > 0.05
     assert np.abs(h_C - h_C[0]).max() > 1e-3 * np.abs(h_C[0]).max()
+
+
+# --------------------------------------------------------------------------- the dead band
+def test_deadband_bound_is_the_zonotopes_extent_over_every_corner(rng):
+    # sum_i |(B J)_ji| e_i is the largest (B J dx)_j over the box |dx_i| <= e_i: its extent
+    # along j is reached at a corner, so a brute force over all 2^6 corners gives it exactly.
+    from middeck.core.thruster import deadband_wrench_bound
+
+    b = rng.normal(size=(6, 6))
+    jac = np.array([np.diag(rng.uniform(0.1, 1.0, 6)), rng.normal(size=(6, 6))])
+    e = rng.uniform(1e-4, 1e-3, 6)
+    corners = np.array(np.meshgrid(*[[-1.0, 1.0]] * 6)).reshape(6, -1).T * e
+    brute = np.max([np.abs(corners @ (b @ j).T).max(axis=0) for j in jac], axis=0)
+    assert_allclose(deadband_wrench_bound(b, jac, e), brute, rtol=1e-12)
+
+
+DUMP_ONLY = {
+    **{k: v for k, v in all_off().items()},
+    "disturbances.flyer_gyroscopic.enabled": True,
+    "thrusters.noise.enabled": False,
+    "wheels.units[2].initial_speed_rad_s": 500.0,
+    "wheels.experiment.terms": [],
+}
+
+
+@pytest.mark.parametrize("form", ["proportional", "impulse"])
+def test_dumping_arrives_with_a_stray_force_within_the_deadband_bound(form):
+    # Dumping asks the thrusters for a pure torque; the valves stop anywhere within their servo's
+    # dead band, e = deadband_v / servo_gain = 0.5 V / 1500 V/m = 0.33 mm, so a stray net force
+    # arrives. With the environment and the noise off the position command is ~0, and the stray
+    # force must stay within the dead band's bound plus the valves' lag share (the same run
+    # without a dead band); without the dead band it nearly vanishes.
+    base = load_scenario(EXAMPLE).with_overrides({**DUMP_ONLY, "wheels.management.form": form})
+    got = {}
+    for db in (0.5, 0.0):
+        s = base.with_overrides({"thrusters.motor.deadband_v": db})
+        got[db] = summary_of(simulate(s))["wheels"]
+        assert got[db]["dump_periods"] > 10
+    bound = np.array(got[0.5]["deadband_force_bound_N"])
+    lag = np.array(got[0.0]["peak_stray_force_N"])
+    stray = np.array(got[0.5]["peak_stray_force_N"])
+    assert np.all(stray <= bound + lag + 1e-9)  # [N]
+    assert got[0.0]["deadband_force_bound_N"] == [0.0] * 3
+    if form == "proportional":  # the dead band's share is real: 0.30 mN against 0.036 mN
+        assert stray.max() > 0.2e-3 and lag.max() < 0.2 * stray.max()
+    else:  # the held torque steps: the valves' lag sets the peak (0.62 mN) with or without it
+        assert stray.max() > 0.5e-3
+    # closed form of the bound for the table model: one thruster along y at its largest slope
+    s = base.with_overrides({"thrusters.motor.deadband_v": 0.5})
+    curve = s.thrusters.force_curve.curve()
+    x = np.linspace(0.0, curve.travel, 401)
+    slope = np.abs(np.gradient(curve.net(x), x)).max()  # [N/m]
+    b = build.allocation_map(s)
+    e = 0.5 / s.control.servo_gain_v_per_m  # [m]
+    assert_allclose(bound, np.abs(b[:3]) @ np.full(b.shape[1], slope * e), rtol=1e-12)
+
+
+def test_the_dumping_margin_counts_the_torque_the_deadband_withholds():
+    # margin = (authority - peak disturbance - withheld) / need: the dead band's torque bound
+    # lowers it; without a dead band it is the pure-torque margin.
+    s = load_scenario(EXAMPLE)
+    peak = np.array([1.6e-4, 1.6e-4, 1.6e-4])  # [N m] MODEL.md 17's real peak torque
+    with_db = build.wheel_budget(s, peak)
+    without = build.wheel_budget(s.with_overrides({"thrusters.motor.deadband_v": 0.0}), peak)
+    withheld = with_db["deadband_D"][3:]
+    assert np.all(withheld > 0)
+    need = with_db["need_D"]
+    assert_allclose(with_db["margin_D"], (with_db["authority_D"] - peak - withheld) / need)
+    assert_allclose(without["margin_D"], (without["authority_D"] - peak) / need)

@@ -354,3 +354,24 @@ def plenum_gains(readings_g=TABLE_D7_G) -> np.ndarray:
     """Per-nozzle gains ``reading / mean`` (Table D.7), ordered A1, B1, A2, B2, ..."""
     r = np.asarray(readings_g, dtype=float)
     return r / r.mean()
+
+
+def deadband_wrench_bound(b, jacobians, valve_error) -> np.ndarray:
+    """(6,) [N, N m] the largest wrench error per axis of valves that stop off their command.
+
+    A position servo with a Coulomb dead band ``V_db`` stops a valve anywhere within
+    ``e = V_db / K_servo`` [m] of its target. Thrust errors ``J dx`` with ``|dx_i| <= e_i`` give
+    wrench errors ``B J dx``, a zonotope whose extent along axis j is::
+
+        sum_i |(B J)_ji| e_i
+
+    the largest over the valve states sampled by ``jacobians``.
+
+    b : (6, M) the allocation map (force in D, torque about the CM in D per unit thrust).
+    jacobians : (K, M, M) [N/m] thrust per valve position, ``d thrust_i / d x_l``, at K states.
+    valve_error : (M,) [m] each valve's stopping error.
+    """
+    b = np.asarray(b, dtype=float)
+    jac = np.asarray(jacobians, dtype=float).reshape(-1, b.shape[1], b.shape[1])
+    e = np.asarray(valve_error, dtype=float)
+    return np.max(np.abs(np.einsum("jm,kml->kjl", b, jac)) @ e, axis=0)

@@ -106,12 +106,18 @@ WHEEL_METRICS = np.dtype(
         ("dump_events", "f8"),  # times dumping started
         ("periods", "f8"),  # control periods of the wheels
         ("dumping", "f8"),  # 1 while the latest period dumped
+        ("peak_stray_force", "f8", (3,)),  # [N] peak |thrusters' force - command| while dumping, D
+        ("sum_sq_stray_force", "f8"),  # [N^2] sum of |thrusters' force - command|^2 while dumping
+        ("stray_steps", "f8"),  # steps of dumping periods
     ]
 )
 """Running metrics of the wheels (one record). The torque the thrusters hold is, in
 ``experiment`` mode, the environment's torque plus the wheels' reaction on the body without the
 dumping share (which the thrusters cancel apart); in ``attitude_control`` mode the
-environment's torque alone (the wheels hold attitude)."""
+environment's torque alone (the wheels hold attitude). The stray force is the force the
+thrusters deliver (D) less the position channels' command, over the steps of dumping periods:
+dumping asks for a pure torque, and what arrives carries the valves' errors (their servo's dead
+band, their lag, the thrust noise)."""
 
 
 def new_wheel_metrics() -> np.ndarray:
@@ -650,6 +656,18 @@ def _accumulate_wheels(wmet, peak, speed, axes, spin, pinv, mode, st_, tau_w, ta
     return h
 
 
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def _accumulate_stray(wmet, f_thr_D, wrench_D):
+    """The stray force of a dumping step (see :data:`WHEEL_METRICS`)."""
+    s = 0.0
+    for j in range(3):
+        d = f_thr_D[j] - wrench_D[j]
+        wmet.peak_stray_force[j] = max(wmet.peak_stray_force[j], abs(d))
+        s += d * d
+    wmet.sum_sq_stray_force += s
+    wmet.stray_steps += 1.0
+
+
 @nb.njit(cache=True, error_model="numpy")
 def closed_loop_kernel(
     st, k0, n_steps, dt, hs, p, a, c, rng, record_every, rec, record=True, final=True
@@ -912,6 +930,8 @@ def closed_loop_kernel(
                 valve[n_] = x1
                 lag[n_] = f1
         f_t0, t_t0 = _thruster_wrench(wrench, thrust0)
+        if nw > 0 and wmet.dumping != 0.0:
+            _accumulate_stray(wmet, f_t0, wrench_D)
         fj1, tj1 = jets_at_arrays(
             r, q, cm_offset, jet_origin, jet_axis, jet_flux, jet_core, jet_a, p.radius,
             p.jet_model, p.jet_stepped, p.jet_fast, jet_table,

@@ -636,6 +636,63 @@ def wheel_authority_along(s: Scenario) -> np.ndarray:
     return _ALONG_CACHE[key].copy()
 
 
+DEADBAND_SAMPLES = 9
+"""Valve states at which :func:`deadband_wrench` takes the thrusters' slopes (every valve at the
+same position, evenly over the travel, both ends included)."""
+
+
+def deadband_wrench(s: Scenario) -> np.ndarray:
+    """(6,) [N, N m] the largest wrench error, per D axis, of valves stopped by the servo's dead
+    band (:func:`middeck.core.thruster.deadband_wrench_bound`), at the cabin density.
+
+    Each valve stops within ``thrusters.motor.deadband_v / control.servo_gain_v_per_m`` of its
+    target; the thrust slopes are those of the force table (per thruster, its largest over the
+    travel) or, with the plenum model, the coupled Jacobian of every thrust on every valve at
+    :data:`DEADBAND_SAMPLES` valve states. Zero without thrusters, a dead band or the valve
+    servo (the thesis's voltage drive has no position loop to stop within).
+    """
+    from ..core.thruster import deadband_wrench_bound
+
+    th = s.thrusters
+    if not th.enabled or th.motor.deadband_v == 0.0 or s.control.drive != "valve_servo":
+        return np.zeros(6)
+    m = len(th.units)
+    err = np.full(m, th.motor.deadband_v / s.control.servo_gain_v_per_m)
+    failed = np.array([u.name in set(th.failed) for u in th.units])
+    err[failed] = 0.0  # a failed valve does not move
+    rho = s.cabin.density
+    if th.model == "plenum":
+        from ..core import air_system as air
+
+        p = air_system_params(s)
+        xs = np.linspace(0.0, p.travel, DEADBAND_SAMPLES)
+        h = 1e-6 * p.travel
+        jac = []
+        for xc in xs:
+            x0 = np.full(m, min(max(xc, h), p.travel - h))
+            cols = []
+            for i in range(m):
+                up, dn = x0.copy(), x0.copy()
+                up[i] += h
+                dn[i] -= h
+                cols.append(
+                    (air.thruster_forces(up, rho, p) - air.thruster_forces(dn, rho, p)) / (2 * h)
+                )
+            jac.append(np.array(cols).T)
+        jac = np.array(jac)
+    else:
+        curve = th.force_curve.curve()
+        x = np.linspace(0.0, curve.travel, 401)
+        scale = rho / s.cabin.reference_density_kg_m3
+        net = np.abs(np.gradient(curve.net(x), x)).max()
+        single = np.abs(np.gradient(curve.nozzle_forces(x)[0], x)).max()
+        slope = np.array(
+            [(single if u.kind == "single" else net) * u.force_scale * scale for u in th.units]
+        )
+        jac = np.diag(slope)[None]
+    return deadband_wrench_bound(allocation_map(s), jac, err)
+
+
 def wheel_budget(s: Scenario, peak_torque_D=(0.0, 0.0, 0.0)) -> dict:
     """The wheels' static sizing numbers (issue 17 requirements), SI.
 
@@ -649,7 +706,10 @@ def wheel_budget(s: Scenario, peak_torque_D=(0.0, 0.0, 0.0)) -> dict:
     dict with ``capacity_D`` (3,) [N m s] largest wheel momentum per axis; ``authority_D`` (3,)
     [N m] pure-torque authority per axis; ``cap_D`` (3,) [N m] dumping caps; ``need_D`` (3,)
     [N m] the largest dumping request (proportional: ``K`` times a full wheel, uncapped; impulse:
-    the caps); ``margin_D`` (3,) dumping margins;
+    the caps); ``deadband_D`` (6,) [N, N m] the wrench the valves' dead band may leave off the
+    command (:func:`deadband_wrench`: dumping's pure torque arrives with up to its force part as
+    a stray net force, and short of up to its torque part); ``margin_D`` (3,) dumping margins,
+    which count the torque the dead band may withhold;
     ``authority_along`` (W,) [N m] pure-torque authority along each wheel axis (both ways);
     ``full_dump_time`` (W,) [s] time to empty each full wheel with the pure torque left along its
     axis; ``full_dump_time_law`` (W,) [s] the same under the capped proportional law down to the
@@ -662,6 +722,7 @@ def wheel_budget(s: Scenario, peak_torque_D=(0.0, 0.0, 0.0)) -> dict:
     peak = np.abs(np.asarray(peak_torque_D, dtype=float))
     capacity = wh.momentum_capacity(p.axes, p.spin_inertia, p.speed_limit)
     authority = axis_authority(s)[3:] if s.thrusters.enabled else np.zeros(3)
+    deadband = deadband_wrench(s)
     if m.form == "proportional":
         need = wh.dumping_torque_need(p.gain, capacity, p.target_D)
     elif m.form == "impulse":
@@ -684,7 +745,8 @@ def wheel_budget(s: Scenario, peak_torque_D=(0.0, 0.0, 0.0)) -> dict:
         "authority_D": authority,
         "cap_D": p.torque_cap.copy(),
         "need_D": need,
-        "margin_D": wh.dumping_margin(authority, peak, need),
+        "deadband_D": deadband,
+        "margin_D": wh.dumping_margin(authority - deadband[3:], peak, need),
         "authority_along": along,
         "full_dump_time": wh.full_wheel_dump_time(p.spin_inertia, p.speed_limit, along, dist_along),
         "full_dump_time_law": law,

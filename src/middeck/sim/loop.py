@@ -149,7 +149,10 @@ def wheel_summary(scenario: Scenario, st, ctl) -> dict:
     momentum, the capacity, the peak torque the thrusters hold besides dumping (environment, and
     in ``experiment`` mode the wheels' reaction), the pure-torque authority, the dumping need
     and the dumping margin (``None``: no need on that axis). And the dumping: the control
-    periods with a dumping torque (their fraction), the times it started, its peak torque.
+    periods with a dumping torque (their fraction), the times it started, its peak torque; the
+    bound of the wrench the valves' dead band may leave off a command (force, torque), and the
+    stray force measured while dumping (the thrusters' force less the position command: peak per
+    D axis and RMS of its magnitude).
     """
     wm = st.wheel_metrics[0]
     p = ctl.wheels
@@ -178,4 +181,12 @@ def wheel_summary(scenario: Scenario, st, ctl) -> dict:
         "dump_fraction": float(wm["dump_periods"] / periods) if periods else 0.0,
         "dump_events": int(wm["dump_events"]),
         "peak_dump_torque_Nm": np.asarray(wm["peak_dump_torque"]).tolist(),
+        "deadband_force_bound_N": budget["deadband_D"][:3].tolist(),
+        "deadband_torque_bound_Nm": budget["deadband_D"][3:].tolist(),
+        "peak_stray_force_N": np.asarray(wm["peak_stray_force"]).tolist(),
+        "rms_stray_force_N": (
+            float(np.sqrt(wm["sum_sq_stray_force"] / wm["stray_steps"]))
+            if wm["stray_steps"] > 0
+            else 0.0
+        ),
     }
