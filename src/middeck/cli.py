@@ -215,10 +215,27 @@ def load_from_args(args):
         scenario = preset(args.preset, overrides)
     else:
         scenario = load_scenario(args.file, overrides)
-    from .scenario import build
+    return checked(scenario)  # as `check` checks it, for every command
 
-    build.loop_params(scenario)  # tuning and geometry errors surface before anything runs
-    build.check_air_field(scenario)
+
+def checked(scenario, key: str = ""):
+    """The scenario, checked as ``middeck check`` checks one: its tuning and geometry, its air
+    field's file and its envelope (every dimension at its corners). ``key`` prefixes the
+    message's key for a scenario named by an option (``--compare``) or a sweep's ``base``."""
+    from .scenario import build
+    from .scenario.errors import ScenarioError
+
+    try:
+        build.loop_params(scenario)  # tuning and geometry errors surface before anything runs
+        build.check_air_field(scenario)
+        if scenario.envelope is not None:
+            from .verification import envelope as ev
+
+            ev.of_scenario(scenario)
+    except ScenarioError as exc:
+        if not key:
+            raise
+        raise ScenarioError(key, f"{exc.key}: {exc.message}") from None
     return scenario
 
 
@@ -334,13 +351,10 @@ def cmd_check(args):
         from .sweep.spec import check_store_size, load_sweep
 
         spec, base, _ = load_sweep(args.file)
+        _check_sweep_base(base)
         check_store_size(spec, base, Path("store.zarr"))
     else:
-        scenario = load_from_args(args)
-        if scenario.envelope is not None:
-            from .verification import envelope as ev
-
-            ev.of_scenario(scenario)  # every dimension against the schema, at its corners
+        load_from_args(args)  # with its envelope: every dimension at its corners
     _say("ok")
 
 
@@ -622,6 +636,7 @@ def cmd_sweep(args):
     from .sweep.spec import check_store_size, load_sweep
 
     spec, base, text = load_sweep(args.sweep_file)
+    _check_sweep_base(base)
     folder = OutputFolder(args.out, "sweep", force=args.force, resume=args.resume)  # checks it
     check_store_size(spec, base, folder.target)
     if args.scheduler:
@@ -647,6 +662,13 @@ def cmd_sweep(args):
         f"sweep: {_plural(rep['written_blocks'], 'block')} ({_plural(written, 'run')}) written "
         f"to {args.out}{done}; {rep['runs']} runs in {_plural(rep['blocks'], 'block')} in all"
     )
+
+
+def _check_sweep_base(base: dict) -> None:
+    """A sweep's base is a scenario like any other: refused where ``check`` refuses it."""
+    from .scenario.loader import validate
+
+    checked(validate(base, "base"), "base")
 
 
 def _plural(n: int, word: str) -> str:
@@ -701,6 +723,41 @@ def cmd_warmup(args):
     _say(f"compiled and cached in {took:.0f} s; later runs start at once")
 
 
+def _compare_scenario(name: str):
+    """The scenario ``--compare`` names (a preset or a scenario file), checked as ``check``
+    checks one; a name that is neither says which presets are near it."""
+    import difflib
+
+    from .io.read import ReadError, read_text
+    from .scenario import list_presets, load_scenario, preset
+
+    presets = list_presets()
+    if not name.strip():
+        raise UsageError(
+            f"--compare: must name a preset ({', '.join(presets)}) or a scenario file "
+            "(got an empty name)"
+        )
+    if name in presets:
+        return checked(preset(name), "--compare")
+    path = Path(name)
+    near = (
+        difflib.get_close_matches(name, presets, n=1, cutoff=0.3)
+        or [p for p in presets if p.startswith(name)][:1]
+    )
+    hint = f"; did you mean the preset {near[0]!r}?" if near else ""
+    if not path.is_file():
+        what = "a folder" if path.is_dir() else "neither a preset nor a file"
+        raise UsageError(
+            f"--compare: {name!r} is {what}; give a preset ({', '.join(presets)}) or a scenario "
+            f"file{hint}"
+        )
+    try:
+        read_text(path, "scenario file")
+    except ReadError as exc:
+        raise UsageError(f"--compare: {name}: {exc}{hint}") from None
+    return checked(load_scenario(path), "--compare")
+
+
 def cmd_report(args):
     from .sim.run import parse_step
 
@@ -710,18 +767,8 @@ def cmd_report(args):
         raise UsageError(str(exc)) from None
     scenario = load_from_args(args)
     compare = None
-    if args.compare:
-        from .scenario import list_presets, load_scenario, preset
-
-        if args.compare in list_presets():
-            compare = preset(args.compare)
-        elif Path(args.compare).exists():
-            compare = load_scenario(args.compare)
-        else:
-            raise UsageError(
-                f"--compare: {args.compare!r} is neither a preset "
-                f"({', '.join(list_presets())}) nor a file"
-            )
+    if args.compare is not None:
+        compare = _compare_scenario(args.compare)
     if args.sweep:
         from .sweep.summary import load
 
@@ -856,6 +903,25 @@ def _starts_with(path: Path, header: str) -> bool:
         return False
 
 
+def _check_force_table(curve, key: str) -> None:
+    """A force table named on the command line, held to the scenario's bounds for one
+    (``thrusters.force_curve``: positions 0-100 cm at least 0.001 cm apart, forces 0-1000 N)."""
+    from pydantic import ValidationError
+
+    from .scenario.errors import ScenarioError, first_error
+    from .scenario.schema import ForceCurveSettings
+
+    data = {
+        "valve_position_cm": [float(v) * 100.0 for v in curve.position_m],
+        "force_a_N": [float(v) for v in curve.force_a_N],
+    }
+    try:
+        ForceCurveSettings.model_validate(data)
+    except ValidationError as exc:
+        err = first_error(exc, ForceCurveSettings, data)
+        raise ScenarioError(key, f"{err.key}: {err.message}") from None
+
+
 def cmd_fit_air_system(args):
     from .core import air_calibration as ac
 
@@ -864,6 +930,7 @@ def cmd_fit_air_system(args):
         from .scenario.loader import read_csv_table
 
         curve = read_csv_table(args.table, None, "--table")  # bounded read; ScenarioError
+        _check_force_table(curve, "--table")
         x, g = curve.position_m, ac.reading_of(curve.force_a_N)
     out = None
     if args.toml is not None:

@@ -133,6 +133,15 @@ LAW_TABLE, LAW_WEDGE, LAW_FLAP = 0, 1, 2
 
 
 # --------------------------------------------------------------------------- fan curve
+MAX_FAN_PRESSURE_PA = 1e5
+"""[Pa] the largest pressure rise a fan curve may reach (one atmosphere; cabin fans give tens to
+hundreds of pascals)."""
+MAX_FAN_FLOW_M3_S = 100.0
+"""[m^3/s] the largest flow a fan curve may cover."""
+MIN_FAN_FLOW_STEP_M3_S = 1e-9
+"""[m^3/s] the closest two fan-table flows may be."""
+
+
 class FanCurve:
     """One fan's pressure rise against volume flow at its reference speed, density and size.
 
@@ -149,13 +158,30 @@ class FanCurve:
     """
 
     def __init__(self, breaks, coef, source: str = ""):
+        with np.errstate(all="ignore"):  # a curve that overflows is refused below, not warned of
+            self._build(breaks, coef, source)
+
+    def _build(self, breaks, coef, source: str) -> None:
         self.breaks = np.ascontiguousarray(breaks, dtype=float)
         self.coef = np.ascontiguousarray(coef, dtype=float)
         self.source = source
         b = self.breaks
         if b.ndim != 1 or b.size < 2 or abs(b[0]) > 0 or np.any(np.diff(b) <= 0):
             raise ValueError("fan-curve flows must start at 0 and increase strictly")
+        if not (np.all(np.isfinite(b)) and np.all(np.isfinite(self.coef))):
+            raise ValueError("the fan curve is not finite (a value overflows a double)")
+        if b[-1] > MAX_FAN_FLOW_M3_S or np.diff(b).min() < MIN_FAN_FLOW_STEP_M3_S:
+            raise ValueError(
+                f"fan-curve flows must lie within 0-{MAX_FAN_FLOW_M3_S:g} m^3/s, at least "
+                f"{MIN_FAN_FLOW_STEP_M3_S:g} m^3/s apart"
+            )
         self.ppoly = PPoly(self.coef, self.breaks, extrapolate=False)
+        top = float(np.abs(self.ppoly(np.linspace(0.0, b[-1], 2001))).max())
+        if not top <= MAX_FAN_PRESSURE_PA:
+            raise ValueError(
+                f"the fan's pressure rise reaches {top:.3g} Pa; a cabin fan gives at most "
+                f"{MAX_FAN_PRESSURE_PA:g} Pa (one atmosphere)"
+            )
         self.q_end = float(b[-1])
         self.p_end = float(self.ppoly(self.q_end))
         self.slope_end = float(self.ppoly.derivative()(self.q_end))
@@ -186,7 +212,17 @@ class FanCurve:
         p = np.asarray(pressure_pa, dtype=float)
         if q.ndim != 1 or q.shape != p.shape or q.size < 2:
             raise ValueError("a fan table needs matching flow and pressure lists (>= 2 points)")
-        pc = PchipInterpolator(q, p)
+        if np.abs(p).max() > MAX_FAN_PRESSURE_PA:
+            raise ValueError(
+                f"fan-table pressures must lie within +-{MAX_FAN_PRESSURE_PA:g} Pa (one atmosphere)"
+            )
+        if q[0] != 0 or np.any(np.diff(q) < MIN_FAN_FLOW_STEP_M3_S) or q[-1] > MAX_FAN_FLOW_M3_S:
+            raise ValueError(
+                f"fan-table flows must start at 0 and increase by at least "
+                f"{MIN_FAN_FLOW_STEP_M3_S:g} m^3/s up to at most {MAX_FAN_FLOW_M3_S:g} m^3/s"
+            )
+        with np.errstate(all="ignore"):
+            pc = PchipInterpolator(q, p)
         return cls(pc.x, pc.c, source)
 
     @classmethod
@@ -198,8 +234,9 @@ class FanCurve:
         if c.ndim != 1 or c.size < 1:
             raise ValueError("a fan polynomial needs at least one coefficient")
         k = c.size
-        scale = pressure_scale_pa * (1.0 / flow_scale_m3_s) ** np.arange(k)
-        coef = (c * scale)[::-1].reshape(k, 1)  # descending powers of Q, one piece
+        with np.errstate(all="ignore"):  # an overflow is refused by the constructor
+            scale = pressure_scale_pa * (1.0 / flow_scale_m3_s) ** np.arange(k)
+            coef = (c * scale)[::-1].reshape(k, 1)  # descending powers of Q, one piece
         return cls(np.array([0.0, x_max * flow_scale_m3_s]), coef, source)
 
     @classmethod

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import copy
 import re
+import sys
 import tomllib
 from typing import Any
 
@@ -43,6 +44,20 @@ def apply_overrides(data: dict, overrides: dict[str, Any]) -> dict:
     return out
 
 
+MAX_DEPTH = 32
+"""The deepest nesting of arrays and tables accepted in a scenario, a sweep file or a ``--set``."""
+
+
+def _depth(value, level: int = 0) -> int:
+    if level > MAX_DEPTH:
+        return level
+    if isinstance(value, dict):
+        return max((_depth(v, level + 1) for v in value.values()), default=level + 1)
+    if isinstance(value, list):
+        return max((_depth(v, level + 1) for v in value), default=level + 1)
+    return level
+
+
 def parse_set(text: str) -> tuple[str, Any]:
     """Parse a command-line override ``key.path=value``; the value is a TOML value.
 
@@ -54,12 +69,21 @@ def parse_set(text: str) -> tuple[str, Any]:
     key = key.strip()
     raw = raw.strip()
     split_path(key)
+    shown = raw if len(raw) <= 60 else raw[:57] + "..."
     try:
-        return key, tomllib.loads(f"v = {raw}")["v"]
+        value = tomllib.loads(f"v = {raw}")["v"]
     except tomllib.TOMLDecodeError:
         if re.fullmatch(r"[A-Za-z0-9_\-.:+]+", raw):
             return key, raw
-        raise ScenarioError(key, f"cannot parse {raw!r} as a TOML value") from None
+        raise ScenarioError(key, f"cannot parse {shown!r} as a TOML value") from None
+    except RecursionError:
+        raise ScenarioError(key, f"arrays or tables nested more than {MAX_DEPTH} deep") from None
+    except ValueError:  # an integer beyond Python's digit limit
+        digits = sys.get_int_max_str_digits()
+        raise ScenarioError(key, f"an integer of more than {digits} digits") from None
+    if _depth(value) > MAX_DEPTH:
+        raise ScenarioError(key, f"arrays or tables nested more than {MAX_DEPTH} deep")
+    return key, value
 
 
 def deep_merge(base: dict, top: dict) -> dict:

@@ -20,7 +20,7 @@ from pathlib import Path
 from pydantic import BaseModel, ValidationError
 
 from .errors import ScenarioError, first_error, join_path, split_path
-from .keys import apply_overrides, deep_merge, parse_set
+from .keys import MAX_DEPTH, apply_overrides, deep_merge, parse_set
 from .schema import Scenario
 from .toml_out import dump_toml as _dump_toml
 
@@ -47,10 +47,6 @@ def dump_toml(data: dict, model: type[BaseModel] | None = None) -> str:
 
 
 PRESET_PACKAGE = "middeck.scenario.presets"
-
-
-MAX_DEPTH = 32
-"""The deepest nesting of arrays and tables accepted in a scenario or sweep file."""
 
 
 # --------------------------------------------------------------------------- presets
@@ -133,6 +129,10 @@ def _parse_toml(text: str, source: str, where: str | None = None) -> dict:
             where or deep or source, f"arrays or tables nested more than {MAX_DEPTH} levels deep"
         )
     return data
+
+
+parse_toml = _parse_toml
+"""Parse TOML text with the scenario files' guards (public name, for other TOML inputs)."""
 
 
 def _last_line(text: str) -> int | None:

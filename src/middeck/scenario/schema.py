@@ -1065,8 +1065,15 @@ class ValveLawSettings(Section):
                     "open_fraction",
                     "a table law needs matching valve_position_cm and open_fraction",
                 )
-            if abs(x[0]) > 0 or any(b <= c for b, c in zip(x[1:], x[:-1], strict=True)):
-                raise _KeyedError("valve_position_cm", "must start at 0 and increase strictly")
+            if abs(x[0]) > 0 or any(
+                not b - c >= MIN_VALVE_STEP_CM for b, c in zip(x[1:], x[:-1], strict=True)
+            ):
+                raise _KeyedError(
+                    "valve_position_cm",
+                    f"must start at 0 and increase by at least {MIN_VALVE_STEP_CM:g} cm per entry",
+                )
+            if x[-1] > 100.0:
+                raise _KeyedError("valve_position_cm", "a valve travels at most 100 cm")
             if any(not 0.0 <= v <= 1.0 for v in a) or any(
                 b > c for b, c in zip(a[1:], a[:-1], strict=True)
             ):

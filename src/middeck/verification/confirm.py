@@ -59,6 +59,11 @@ def _client(workers: int | None, scheduler: str | None):
     return sweep_client(workers, scheduler)
 
 
+def _clock(item) -> tuple:
+    sim = item[0].get("simulation", {})
+    return (sim.get("dt_s"), sim.get("duration_s"))
+
+
 def fly(
     base: Scenario,
     points: list[Point],
@@ -87,8 +92,20 @@ def fly(
             if step and p.ident in step_points:
                 items.append((d, seed0 + i, step))
                 owners.append((p, "step", seed0 + i))
-    # holds and steps share a clock only if they share dt and duration: group by clock
+    # the runs of a block share one clock (dt and duration): group by clock, then cut blocks
+    by_clock: dict[tuple, list[int]] = {}
+    for n, (d, _, _) in enumerate(items):
+        sim = d.get("simulation", {})
+        by_clock.setdefault((sim.get("dt_s"), sim.get("duration_s")), []).append(n)
+    order = [n for group in by_clock.values() for n in group]
+    items = [items[n] for n in order]
+    owners = [owners[n] for n in order]
     chunks = [items[k : k + block] for k in range(0, len(items), block)]
+    chunks = [
+        [it for it in c if _clock(it) == clock]
+        for c in chunks
+        for clock in dict.fromkeys(_clock(it) for it in c)
+    ]
     results: list = []
     local = workers == 1 and scheduler is None
     if local:

@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import itertools
 import math
-import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -36,8 +35,9 @@ from typing import Any
 import numpy as np
 
 from ..core.sources import HOST_STATE
+from ..scenario.errors import split_path
 from ..scenario.keys import touching
-from ..scenario.loader import ScenarioError
+from ..scenario.loader import ScenarioError, check_step, parse_toml
 from ..scenario.schema import Scenario
 
 SETTINGS = {
@@ -200,8 +200,11 @@ class Envelope:
 
 def _lookup(data: dict, key: str):
     node: Any = data
-    for part in key.split("."):
-        if not isinstance(node, dict) or part not in node:
+    for part in split_path(key):
+        if isinstance(part, int):
+            if not isinstance(node, list) or part >= len(node):
+                return None
+        elif not isinstance(node, dict) or part not in node:
             return None
         node = node[part]
     return node
@@ -318,7 +321,9 @@ def parse(table: dict, scenario: Scenario) -> Envelope:
         from ..sim.run import parse_step
 
         try:
-            parse_step(env.step)
+            check_step(scenario, parse_step(env.step), "envelope.step")
+        except ScenarioError as exc:
+            raise EnvelopeError("envelope.step", exc.message) from None
         except ValueError as exc:
             raise EnvelopeError("envelope.step", str(exc)) from None
     return env
@@ -349,9 +354,9 @@ def load_file(path: str | Path, scenario: Scenario) -> Envelope:
         text = read_text(path, "envelope file")
     except ReadError as exc:
         raise EnvelopeError("--envelope", f"{path}: {exc}") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
+    try:  # the scenario files' guarded parse: huge integers, deep nesting, a line number
+        data = parse_toml(text, str(path))
+    except ScenarioError as exc:
         raise EnvelopeError("--envelope", f"{path}: {exc}") from None
     return parse(data.get("envelope", data), scenario)
 

@@ -49,6 +49,7 @@ from ..engine.flyer import (
 )
 from ..engine.host import propagate_host
 from ..scenario import build
+from ..scenario.errors import split_path
 from ..scenario.keys import touching
 from ..scenario.schema import Scenario
 from ..sim import requirements as rq
@@ -64,18 +65,23 @@ def fast_apply(scenario: Scenario, overrides: dict) -> Scenario:
     envelope was parsed, and the candidates are validated again before the closed loop runs.
     """
     for key, value in overrides.items():
-        scenario = _set(scenario, key.split("."), value)
+        scenario = _set(scenario, split_path(key), value)
     return scenario
 
 
-def _set(model, parts, value):
-    if len(parts) == 1:
-        old = getattr(model, parts[0])
+def _set(node, parts, value):
+    """``node`` (a model or a sequence of models) with ``parts`` (names and list indices) set."""
+    head, rest = parts[0], parts[1:]
+    if isinstance(head, int):
+        items = list(node)
+        items[head] = _set(items[head], rest, value) if rest else value
+        return type(node)(items)
+    if not rest:
+        old = getattr(node, head)
         if isinstance(old, tuple | list) and isinstance(value, tuple | list):
             value = type(old)(value)  # the schema's own sequence type (tuple or list)
-        return model.model_copy(update={parts[0]: value})
-    child = getattr(model, parts[0])
-    return model.model_copy(update={parts[0]: _set(child, parts[1:], value)})
+        return node.model_copy(update={head: value})
+    return node.model_copy(update={head: _set(getattr(node, head), rest, value)})
 
 
 @dataclass(frozen=True)
