@@ -698,7 +698,7 @@ def cmd_bench(args):
     from benchmarks.__main__ import main as bench_main
     from benchmarks.__main__ import parse
 
-    argv = ["--out", str(Path(args.out).resolve())]
+    argv = ["--out", os.path.abspath(args.out)]  # not resolved: a link is refused, not followed
     argv += (["--only", args.only] if args.only else []) + (["--quick"] if args.quick else [])
     argv += ["--check"] if args.check else []
     try:

@@ -31,7 +31,12 @@ def parse_step(text: str | None) -> dict | None:
         axis = axis.strip()
         if axis not in AXIS or not value:
             raise ValueError(f"--step: expected AXIS=METRES with AXIS in x, y, z (got {part!r})")
-        v = float(value)
+        try:
+            v = float(value)
+        except ValueError:
+            raise ValueError(
+                f"--step: expected AXIS=METRES, a distance in metres such as x=0.5 (got {part!r})"
+            ) from None
         if not math.isfinite(v) or abs(v) > 10:
             raise ValueError(f"--step: the step must be a finite distance below 10 m (got {v})")
         out[axis] = v
