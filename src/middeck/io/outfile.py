@@ -132,7 +132,7 @@ class OutputFile:
         except OSError as exc:
             self._fail(f"cannot inspect {self.raw} ({exc.strerror})")
         if stat.S_ISDIR(st.st_mode):
-            self._fail(f"{self.raw} is a folder; give the name of {self.what}'s file")
+            self._fail(f"{self.raw} is a folder; give a file name")
         if not stat.S_ISREG(st.st_mode):
             self._fail(
                 f"{self.raw} exists and is not a regular file (a FIFO, a device or a socket); "
