@@ -574,7 +574,10 @@ def _bad_fields():
         "units cm/s": (ds(u=(("x", "y", "z"), nan * 0, {"units": "cm/s"})), "units 'cm/s'"),
         "no units on y": (ds(y=("y", y, {})), "coordinate y has no units"),
         "units ft": (ds(z=("z", z, {"units": "ft"})), "coordinate z has units 'ft'"),
-        "NaN": (ds(v=(("x", "y", "z"), nan, {"units": "m/s"})), "variable v is not finite"),
+        "NaN": (
+            ds(v=(("x", "y", "z"), nan, {"units": "m/s"})),
+            "v[x=1, y=2, z=0] (x 0.3333 m, y 1 m, z 0 m): NaN",
+        ),
         "2-D u": (ds(u=(("x", "y"), np.zeros((4, 3)), {"units": "m/s"})), "has dimensions"),
         "integer w": (
             ds(w=(("x", "y", "z"), np.zeros((4, 3, 3), int), {"units": "m/s"})),

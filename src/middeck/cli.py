@@ -356,6 +356,10 @@ def cmd_survey(args):
             _thesis_survey(out.path, Path(args.out))
         return
     scenario = _with_options(load_from_args(args), "survey", duration_s=args.duration, dt_s=args.dt)
+    from .scenario import build
+
+    sv = scenario.survey
+    build.air_field_params(scenario, round(sv.duration_s / sv.dt_s) * sv.dt_s)  # read, checked
 
     from .io.atomic import write_json, write_netcdf
     from .plots.survey import write_survey_figures
@@ -464,6 +468,8 @@ def cmd_run(args):
 
     _check_step_target(scenario, step)
     build.loop_params(scenario, step)  # tuning errors surface before anything is written
+    sim = scenario.simulation
+    build.air_field_params(scenario, sim.steps * sim.dt_s)  # its block read and checked (cached)
 
     from .engine.flyer import FAULT_LEFT_FIELD, FAULT_NONFINITE
     from .io.atomic import write_json, write_netcdf

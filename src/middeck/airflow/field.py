@@ -20,7 +20,10 @@ time steps is therefore usable in a run that touches a few of its steps and a pa
 
 from __future__ import annotations
 
+import contextlib
 import math
+import os
+import stat
 import warnings
 from collections import OrderedDict
 from dataclasses import dataclass, field
@@ -42,6 +45,20 @@ MAX_TIMES = 10_000_000
 """Largest number of time steps a field may declare."""
 SPACING_RTOL = 1e-4
 """Evenly spaced means every step within this share of the mean step (float32 coordinates pass)."""
+MAX_FIELD_SPEED_M_S = 50.0
+"""[m/s] the fastest air a field may hold, per velocity component and as a speed. Cabin air
+moves at 0.08-0.2 m/s (ISS ventilation) and a diffuser's jet at a few m/s; the scenario's uniform
+ventilation is bounded at 10 m/s (``middeck.scenario.schema.MAX_AIR_SPEED_M_S``). 50 m/s leaves
+room for any jet a cabin CFD resolves, and refuses what is not air in a cabin: a NetCDF fill
+value (9.97e36), a unit error of 1000, a corrupted value."""
+MAX_FIELD_COORD_M = 1e4
+"""[m] the largest node coordinate a field may have (10 km; the ISS is 109 m long)."""
+MAX_FIELD_TIME_S = 1e10
+"""[s] the largest field time (about 300 years)."""
+NETCDF_DEFAULT_FILL = 9.969209968386869e36
+"""NetCDF's default fill value for floating-point variables (``NC_FILL_FLOAT`` and
+``NC_FILL_DOUBLE`` both read as this in float64): what a value never written reads as when the
+variable has no ``_FillValue`` attribute."""
 
 
 class AirflowError(ValueError):
@@ -150,6 +167,14 @@ def _coordinate(path, ds, name: str, allowed: frozenset[str], minimum: int) -> n
         raise _fail(path, f"coordinate {name} has {c.size} values (at least {minimum})")
     if not np.all(np.isfinite(c)):
         raise _fail(path, f"coordinate {name} holds non-finite values")
+    bound, unit = (MAX_FIELD_TIME_S, "s") if name == "time" else (MAX_FIELD_COORD_M, "m")
+    if np.any(np.abs(c) > bound):
+        i = int(np.argmax(np.abs(c) > bound))
+        raise _fail(
+            path,
+            f"coordinate {name}[{i}] = {c[i]:g} {unit} is beyond +-{bound:g} {unit} (the bound for "
+            f"a field's {'times' if name == 'time' else 'nodes'})",
+        )
     if c.size > 1:
         d = np.diff(c)
         if np.any(d <= 0.0):
@@ -171,23 +196,99 @@ def _coordinate(path, ds, name: str, allowed: frozenset[str], minimum: int) -> n
     return c
 
 
+ZARR_MARKERS = ("zarr.json", ".zgroup", ".zmetadata")
+"""Files one of which the root of a Zarr store holds (v3, v2, v2 consolidated)."""
+
+
+def _kind(st) -> str:
+    mode = st.st_mode
+    if stat.S_ISFIFO(mode):
+        return "a FIFO"
+    if stat.S_ISSOCK(mode):
+        return "a socket"
+    if stat.S_ISCHR(mode) or stat.S_ISBLK(mode):
+        return "a device"
+    return "not a regular file"
+
+
+def check_field_path(path: str | Path) -> bool:
+    """Check what a field's path names before anything opens it; True for a Zarr store.
+
+    A field is a regular NetCDF file or a Zarr store: a folder holding ``zarr.json``,
+    ``.zgroup`` or ``.zmetadata``, every entry of which (symbolic links followed, as the reader
+    follows them) is a regular file or a folder. Nothing is opened for reading here: only
+    ``stat`` and folder listings, so a FIFO, a device or a socket (which a reader would block on,
+    or read without end) is refused by its kind, also inside a Zarr store.
+
+    Raises
+    ------
+    AirflowError
+        One line naming the path and what it is: missing, a FIFO, a device, a socket, a folder
+        that is not a Zarr store, or a store holding such an entry.
+    """
+    path = Path(path)
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        raise _fail(path, "no such file") from None
+    except (OSError, ValueError) as exc:
+        raise _fail(path, f"cannot read ({getattr(exc, 'strerror', None) or exc})") from None
+    if stat.S_ISREG(st.st_mode):
+        return False
+    allowed = "a field is a NetCDF file or a Zarr store folder"
+    if not stat.S_ISDIR(st.st_mode):
+        raise _fail(path, f"is {_kind(st)}, not a regular file ({allowed})")
+    if not any(os.path.lexists(path / m) for m in ZARR_MARKERS):
+        raise _fail(
+            path,
+            f"is a folder but not a Zarr store (no {', '.join(ZARR_MARKERS)} in it; {allowed})",
+        )
+    seen = {(st.st_dev, st.st_ino)}
+    todo = [path]
+    while todo:
+        folder = todo.pop()
+        try:
+            names = sorted(os.listdir(folder))
+        except OSError as exc:
+            raise _fail(path, f"cannot list {folder} ({exc.strerror})") from None
+        for name in names:
+            entry = folder / name
+            try:
+                est = os.stat(entry)
+            except OSError as exc:
+                raise _fail(
+                    path, f"the Zarr store's entry {entry.relative_to(path)} ({exc.strerror})"
+                ) from None
+            if stat.S_ISDIR(est.st_mode):
+                if (est.st_dev, est.st_ino) not in seen:
+                    seen.add((est.st_dev, est.st_ino))
+                    todo.append(entry)
+            elif not stat.S_ISREG(est.st_mode):
+                raise _fail(
+                    path,
+                    f"the Zarr store's entry {entry.relative_to(path)} is {_kind(est)}; a store "
+                    "holds only regular files and folders",
+                )
+    return True
+
+
 def open_field(path: str | Path) -> FieldInfo:
     """Check a field's metadata and coordinates; the velocities are not read.
 
     Raises
     ------
     AirflowError
-        One line naming the file and what is wrong: a missing or malformed coordinate (not 1-D,
-        not increasing, not evenly spaced, fewer than two nodes, wrong units), a missing velocity
-        variable, wrong dimensions or units, a non-float type, or a declared size beyond
-        :data:`MAX_NODES` nodes or :data:`MAX_TIMES` steps.
+        One line naming the file and what is wrong: not a regular file or a Zarr store
+        (:func:`check_field_path`), a missing or malformed coordinate (not 1-D, not increasing,
+        not evenly spaced, fewer than two nodes, wrong units, beyond :data:`MAX_FIELD_COORD_M`
+        or :data:`MAX_FIELD_TIME_S`), a missing velocity variable, wrong dimensions or units, a
+        non-float type, or a declared size beyond :data:`MAX_NODES` nodes or :data:`MAX_TIMES`
+        steps.
     """
     import xarray as xr
 
     path = Path(path)
-    if not path.exists():
-        raise _fail(path, "no such file")
-    is_zarr = path.is_dir() or path.suffix == ".zarr"
+    is_zarr = check_field_path(path)
     try:
         with warnings.catch_warnings():  # a Zarr store without consolidated metadata is fine
             warnings.filterwarnings("ignore", message=".*consolidated metadata", category=Warning)
@@ -241,10 +342,18 @@ def _check(path: Path, ds) -> FieldInfo:
 
 
 def read_window(info: FieldInfo, times: slice, ix: slice, iy: slice, iz: slice) -> np.ndarray:
-    """Read one block of the field: (T, NX, NY, NZ, 3) float64 [m/s], checked finite.
+    """Read one block of the field: (T, NX, NY, NZ, 3) float64 [m/s], checked.
 
     Only the block is read from the file (lazy indexing of the NetCDF or Zarr variable).
     ``times`` is ignored for a steady field (T = 1).
+
+    Raises
+    ------
+    AirflowError
+        A value that is NaN, infinite, the NetCDF default fill value (a value never written, in
+        a variable without a ``_FillValue`` attribute) or beyond :data:`MAX_FIELD_SPEED_M_S`, or
+        a speed beyond it: the message names the variable and the first bad value's index in the
+        file's own dimension order, e.g. ``u[time=3, z=1, y=0, x=7]``.
     """
     ds = info.dataset
     sel = {"x": ix, "y": iy, "z": iz}
@@ -252,6 +361,8 @@ def read_window(info: FieldInfo, times: slice, ix: slice, iy: slice, iz: slice) 
     if info.time is not None:
         sel["time"] = times
         order = ("time",) + order
+    starts = {a: s.indices(n)[0] for a, s, n in zip(AXES, (ix, iy, iz), info.shape, strict=True)}
+    starts["time"] = times.indices(info.time.size)[0] if info.time is not None else 0
     out = None
     for c, name in enumerate(VELOCITY):
         block = np.asarray(ds[name].isel(sel).transpose(*order).values)
@@ -260,21 +371,55 @@ def read_window(info: FieldInfo, times: slice, ix: slice, iy: slice, iz: slice) 
         if out is None:
             out = np.empty(block.shape + (3,))
         out[..., c] = block
-        bad = ~np.isfinite(out[..., c])
-        if bad.any():
-            k, i, j, l = (int(a[0]) for a in np.nonzero(bad))
-            t0 = 0 if info.time is None else (times.start or 0)
-            where = (
-                f"x = {info.x[(ix.start or 0) + i]:g} m, y = {info.y[(iy.start or 0) + j]:g} m, "
-            )
-            where += f"z = {info.z[(iz.start or 0) + l]:g} m"
-            if info.time is not None:
-                where = f"time = {info.time[t0 + k]:g} s, " + where
-            raise _fail(
-                info.path,
-                f"variable {name} is not finite (NaN, infinite or a fill value) at {where}",
-            )
+        ok = np.abs(out[..., c]) <= MAX_FIELD_SPEED_M_S  # False for NaN too
+        if not ok.all():
+            at = np.unravel_index(int(np.argmax(~ok)), ok.shape)
+            value = float(out[at + (c,)])
+            raise _fail(info.path, f"{_where(info, name, at, starts)}: {_bad_value(value)}")
+    speed2 = np.einsum("...i,...i->...", out, out)
+    ok = speed2 <= MAX_FIELD_SPEED_M_S**2
+    if not ok.all():
+        at = np.unravel_index(int(np.argmax(~ok)), ok.shape)
+        raise _fail(
+            info.path,
+            f"{_where(info, 'speed |(u, v, w)|', at, starts)}: {math.sqrt(speed2[at]):.4g} m/s, "
+            f"beyond the {MAX_FIELD_SPEED_M_S:g} m/s bound for cabin air",
+        )
     return out
+
+
+def _bad_value(value: float) -> str:
+    """Why a velocity component cannot be cabin air, in words."""
+    if math.isnan(value):
+        return "NaN (a missing value: a fill value the file marks with _FillValue reads as NaN)"
+    if math.isinf(value):
+        return f"{value:g} (infinite)"
+    if abs(abs(value) - NETCDF_DEFAULT_FILL) <= 1e-6 * NETCDF_DEFAULT_FILL:
+        return f"{value:.6g}, the NetCDF default fill value (a value never written); not a speed"
+    return f"{value:.4g} m/s, beyond the {MAX_FIELD_SPEED_M_S:g} m/s bound for cabin air"
+
+
+def _where(info: FieldInfo, name: str, at, starts: dict) -> str:
+    """``u[time=3, z=1, y=0, x=7] (time 1.5 s, x 0.2 m, ...)``: a block position in the file.
+
+    ``at`` is the position in the block (time, x, y, z); ``starts`` the block's first index per
+    dimension. The index is given in the velocity variable's own dimension order.
+    """
+    k, i, j, l = (int(a) for a in at)
+    index = {
+        "time": starts["time"] + k,
+        "x": starts["x"] + i,
+        "y": starts["y"] + j,
+        "z": starts["z"] + l,
+    }
+    var = name if name in VELOCITY else "u"
+    dims = [d for d in info.dataset[var].dims if d in index]
+    if info.time is None:
+        dims = [d for d in dims if d != "time"]
+    text = f"{name}[{', '.join(f'{d}={index[d]}' for d in dims)}]"
+    coords = {"x": info.x, "y": info.y, "z": info.z, "time": info.time}
+    shown = ", ".join(f"{d} {coords[d][index[d]]:.4g} {'s' if d == 'time' else 'm'}" for d in dims)
+    return f"{text} ({shown})"
 
 
 @dataclass(frozen=True)
@@ -494,6 +639,7 @@ def write_field(
     attrs: dict[str, Any],
     dtype: str = "float32",
     complevel: int = 4,
+    atomic: bool = True,
 ) -> None:
     """Write a field as NetCDF-4 atomically, one time step at a time.
 
@@ -505,6 +651,8 @@ def write_field(
     attrs : global attributes (:func:`field_attrs`).
     dtype : ``"float32"`` or ``"float64"`` for u, v, w.
     complevel : zlib level, 0 (none) to 9.
+    atomic : write to a temporary beside ``path`` and rename it into place; False writes ``path``
+        itself (the temporary of a :class:`middeck.io.outfile.OutputFile`, which does the rest).
 
     The variables are stored in CF order ``(time, z, y, x)``, compressed, in chunks of one time
     step and at most 64 nodes per axis, so that a block is read without its neighbours.
@@ -519,7 +667,7 @@ def write_field(
     chunks = tuple(min(c.size, 64) for c in coords[::-1])
     if time is not None:
         chunks = (1,) + chunks
-    with atomic_path(path) as tmp:
+    with atomic_path(path) if atomic else contextlib.nullcontext(Path(path)) as tmp:
         with netCDF4.Dataset(tmp, "w", format="NETCDF4") as nc:
             nc.setncatts(attrs)
             if time is not None:
@@ -568,6 +716,7 @@ def write_field(
                         v[:] = block
                     else:
                         v[k] = block
+                del step, block  # the next step is made while this one would still be held
             if k != nt - 1:
                 raise ValueError(f"{k + 1} time steps written, {nt} declared")
 

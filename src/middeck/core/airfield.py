@@ -297,6 +297,7 @@ def field_time_index(t, p: AirFieldParams):
     else:
         tau = np.clip(tau, p.t_first, p.t_last)
     s = (tau - p.t0_loaded) * p.inv_dt
+    s = np.clip(np.where(np.isnan(s), 0.0, s), 0.0, nt - 1.0)
     k = np.clip(np.floor(s), 0, nt - 2).astype(np.int64)
     return k, np.clip(s - k, 0.0, 1.0)
 
@@ -317,11 +318,14 @@ def air_velocity_C(r_C, t, p: AirFieldParams):
     k0, w = field_time_index(np.broadcast_to(t, shape), p)
     vel = p.velocity_G
     k1 = np.minimum(k0 + 1, vel.shape[0] - 1)
-    g = (r_C - p.r_GC_C) @ p.dcm_GC.T
-    outside = np.any((g < p.lo_G) | (g > p.hi_G), axis=-1)
+    with np.errstate(invalid="ignore", over="ignore"):  # a point at infinity is simply outside
+        g = (r_C - p.r_GC_C) @ p.dcm_GC.T
+        s = (g - p.origin_G) * p.inv_spacing_G
+    # a NaN coordinate compares False both ways: "inside" must be asked, so that it is outside
+    outside = ~np.all((g >= p.lo_G) & (g <= p.hi_G), axis=-1)
     n = np.array(vel.shape[1:4])
-    s = np.clip((g - p.origin_G) * p.inv_spacing_G, 0.0, n - 1.0)
-    i = np.minimum(np.floor(s).astype(np.int64), n - 2)
+    s = np.clip(np.where(np.isnan(s), 0.0, s), 0.0, n - 1.0)  # a NaN never becomes an index
+    i = np.clip(np.floor(s).astype(np.int64), 0, n - 2)
     f = s - i
     u_G = np.zeros(shape + (3,))
     wt = w[..., None]
@@ -384,10 +388,13 @@ def field_time_index_kernel(t, p):
     else:
         tau = min(max(tau, p.t_first), p.t_last)
     s = (tau - p.t0_loaded) * p.inv_dt
+    # clamp before int(): int() of a NaN or of a float beyond int64 is undefined in compiled code
+    if not s > 0.0:  # also NaN
+        s = 0.0
+    elif s > nt - 1.0:
+        s = nt - 1.0
     k = int(math.floor(s))
-    if k < 0:
-        k = 0
-    elif k > nt - 2:
+    if k > nt - 2:
         k = nt - 2
     return k, min(max(s - k, 0.0), 1.0)
 
@@ -402,15 +409,13 @@ def _in_G(r, p):
     g0 = m[0, 0] * d0 + m[0, 1] * d1 + m[0, 2] * d2
     g1 = m[1, 0] * d0 + m[1, 1] * d1 + m[1, 2] * d2
     g2 = m[2, 0] * d0 + m[2, 1] * d1 + m[2, 2] * d2
-    outside = (
-        g0 < p.lo_G[0]
-        or g0 > p.hi_G[0]
-        or g1 < p.lo_G[1]
-        or g1 > p.hi_G[1]
-        or g2 < p.lo_G[2]
-        or g2 > p.hi_G[2]
+    # asked as "inside", so that a NaN coordinate (which compares False both ways) is outside
+    inside = (
+        p.lo_G[0] <= g0 <= p.hi_G[0]
+        and p.lo_G[1] <= g1 <= p.hi_G[1]
+        and p.lo_G[2] <= g2 <= p.hi_G[2]
     )
-    return g0, g1, g2, outside
+    return g0, g1, g2, not inside
 
 
 @nb.njit(cache=True, inline="always")
@@ -427,7 +432,13 @@ def _dcm_CD(q):
 
 @nb.njit(cache=True, inline="always")
 def _cell(s, n):
-    if s < 0.0:
+    """Cell ``i`` in ``0 .. n - 2`` and fraction in [0, 1] of the node index s (any float).
+
+    s is clamped to ``[0, n - 1]`` before it becomes an integer, and a NaN is taken as 0: in
+    compiled code ``int()`` of a NaN or of a float beyond int64 is undefined (on x86 it gives
+    -2**63), and an index from it would read outside the array.
+    """
+    if not s > 0.0:  # also NaN
         s = 0.0
     elif s > n - 1.0:
         s = n - 1.0

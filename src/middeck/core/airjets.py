@@ -403,7 +403,7 @@ def tabulated_intercept_kernel(d, radius, sigma, table):
     u = d * inv_s
     v = radius * inv_s
     w = u - v
-    if w >= INTERCEPT_W_SKIP:
+    if not w < INTERCEPT_W_SKIP:  # also NaN (a non-finite state): never a table index from it
         return 0.0, 0.0
     if w <= INTERCEPT_W_INSIDE:
         return 1.0, d

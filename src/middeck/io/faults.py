@@ -17,6 +17,9 @@ while the first holds the lock. Points:
     a replaced output folder has just been swapped with its successor and is about to be deleted.
 ``block``
     a sweep block has just been written to the store (:func:`middeck.sweep.runner.run_sweep`).
+``task``
+    a Dask worker starts a block of runs (a sweep's or ``verify``'s): a worker that dies there
+    stands for one that crashes.
 
 Without the variable every call is a dictionary look-up and nothing else. A test that kills at a
 named point is deterministic: the state it then inspects does not depend on the machine's speed.

@@ -6,6 +6,8 @@ disturbances; every source's force and torque is recorded along the way.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import xarray as xr
 
@@ -41,6 +43,25 @@ class SimulationFault(RuntimeError):
         self.code = code
         self.run = run
         super().__init__(message)
+
+
+class WorkerDied(SimulationFault):
+    """A process that was flying runs died (a crash such as a segmentation fault, the
+    out-of-memory killer, a kill): the runs it held are named. The command exits 3, like a
+    numerical fault."""
+
+    def __init__(self, message: str, run: int = 0):
+        super().__init__(message, math.nan, None, 1, run)
+
+
+def worker_died_message(what: str, attempts: int | None = None) -> str:
+    """One line saying that the worker flying ``what`` (its runs) died, and what to do."""
+    tries = f" on all {attempts} attempts" if attempts and attempts > 1 else ""
+    return (
+        f"{what}: the worker process flying them died{tries} (killed by a signal: a crash such "
+        "as a segmentation fault, the out-of-memory killer, or a kill); run one of them alone "
+        "with `middeck run` to see its error, and report a crash"
+    )
 
 
 def fault_message(code: int, step: int, dt: float, state: np.ndarray, run: int = 0) -> str:

@@ -28,10 +28,12 @@ MAX_ATTEMPTS = 8
 def run_block(spec_data: dict, base: dict, block: int) -> dict:
     """Worker task: integrate one block of runs and return its arrays (see store.block_payload)."""
     from .._version import __version__
+    from ..io import faults
     from ..sim.batch import RunSpec, iter_runs
     from ..sim.run import parse_step
     from .spec import SweepSpec
 
+    faults.point("task")  # crash tests: a worker that dies while it flies the block
     spec = SweepSpec.model_validate(spec_data)
     lo = block * spec.block_size
     hi = min(lo + spec.block_size, spec.total_runs)
@@ -122,7 +124,7 @@ def run_sweep(
 
 
 def _run_blocks(spec, base, g, client, quiet, faults, on_block) -> dict:
-    from dask.distributed import as_completed
+    from dask.distributed import KilledWorker, as_completed
     from tqdm import tqdm
 
     n_blocks = math.ceil(spec.total_runs / spec.block_size)
@@ -163,6 +165,11 @@ def _run_blocks(spec, base, g, client, quiet, faults, on_block) -> dict:
             k, attempt = pending.pop(fut)
             try:
                 payload = fut.result()
+            except KilledWorker:
+                # the scheduler already gave the block to a fresh worker allowed-failures times
+                # and each one died: a crash (a segmentation fault, the out-of-memory killer);
+                # another attempt would die the same way
+                raise _worker_died(spec, k, n_blocks) from None
             except (Exception, asyncio.CancelledError):
                 # a lost worker, a cancelled or lost future: run the block again, a few times
                 if attempt >= MAX_ATTEMPTS:
@@ -182,3 +189,20 @@ def _run_blocks(spec, base, g, client, quiet, faults, on_block) -> dict:
     finally:
         bar.close()
     return report
+
+
+def _worker_died(spec, k: int, n_blocks: int):
+    """The exit-3 fault for block k, whose workers died: it names the block's runs."""
+    import dask
+
+    from ..sim.survey import WorkerDied, worker_died_message
+
+    lo = k * spec.block_size
+    hi = min(lo + spec.block_size, spec.total_runs) - 1
+    runs = f"run {lo}" if hi == lo else f"runs {lo}-{hi}"
+    attempts = int(dask.config.get("distributed.scheduler.allowed-failures", 3)) + 1
+    message = worker_died_message(f"sweep: {runs} (block {k} of {n_blocks})", attempts)
+    return WorkerDied(
+        message + "; the store keeps the blocks written so far, and `--resume` runs the rest",
+        run=lo,
+    )

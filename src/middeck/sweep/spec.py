@@ -334,6 +334,21 @@ def check_runs(spec: SweepSpec, base: dict) -> None:
         except ValueError as exc:
             raise ScenarioError("step", str(exc)) from None
         check_step(model, step, "step")
+    _check_air_fields(spec, base, fixed, model)
+
+
+def _check_air_fields(spec: SweepSpec, base: dict, fixed: dict, model: Scenario) -> None:
+    """Check the air field file(s) the runs read from their metadata, before any run (a FIFO or
+    a device there would hang every worker; a malformed field would fail every run)."""
+    from ..scenario.build import check_air_field
+
+    check_air_field(model)
+    for key in ("disturbances.air_field.file", "disturbances.air_field.enabled"):
+        for value in spec.grid.get(key, ()):
+            try:
+                check_air_field(validate(apply_overrides(base, {**fixed, key: value})))
+            except ScenarioError as exc:
+                raise ScenarioError(f"grid.{key}", f"{exc.key}: {exc.message}") from None
 
 
 def _where(key: str, overrides: dict, table: str) -> str:

@@ -43,9 +43,11 @@ class Point:
 
 def _run_block(items: list) -> list:
     """Worker task: fly each (scenario dict, seed, step) and return what confirmation needs."""
+    from ..io import faults
     from ..scenario.loader import validate
     from ..sim.batch import RunSpec, iter_runs
 
+    faults.point("task")  # crash tests: a worker that dies while it flies the block
     specs = [RunSpec(validate(d), seed, step) for d, seed, step in items]
     out = []
     for res in iter_runs(specs, RECORD, RECORD_EVERY, block_size=len(specs)):
@@ -97,11 +99,16 @@ def fly(
             if progress:
                 progress(len(c))
     else:
+        from dask.distributed import KilledWorker
+
         cluster, client = _client(workers, scheduler)
         try:
             futs = [client.submit(_run_block, c, pure=False) for c in chunks]
-            for f, c in zip(futs, chunks, strict=True):
-                results.extend(f.result())
+            for n, (f, c) in enumerate(zip(futs, chunks, strict=True)):
+                try:
+                    results.extend(f.result())
+                except KilledWorker:
+                    raise _worker_died(owners[n * block : n * block + len(c)]) from None
                 if progress:
                     progress(len(c))
         finally:
@@ -112,6 +119,19 @@ def fly(
                 pass
     for (p, kind, seed), (summary, status, fault, records) in zip(owners, results, strict=True):
         p.runs.append((kind, seed, summary, status, fault, records))
+
+
+def _worker_died(owners: list):
+    """The exit-3 fault for a chunk of runs whose workers died: it names the first run."""
+    import dask
+
+    from ..sim.survey import WorkerDied, worker_died_message
+
+    p, kind, seed = owners[0]
+    more = f" and {len(owners) - 1} more runs" if len(owners) > 1 else ""
+    attempts = int(dask.config.get("distributed.scheduler.allowed-failures", 3)) + 1
+    what = f"verify: the {kind} of envelope point {p.ident} with seed {seed}{more}"
+    return WorkerDied(worker_died_message(what, attempts))
 
 
 def _worst(runs, value_of, larger_is_worse: bool):
