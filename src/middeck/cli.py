@@ -178,7 +178,9 @@ def build_parser() -> argparse.ArgumentParser:
     q = a.add_parser("import", help="grid scattered samples (PCD, x y z vx vy vz text, CSV)")
     q.add_argument("inputs", nargs="+", metavar="FILE", help="one file per time step, or folders")
     q.add_argument("--out", required=True, metavar="FIELD.nc", help="the NetCDF field to write")
-    q.add_argument("--force", action="store_true", help="overwrite FIELD.nc")
+    q.add_argument(
+        "--force", action="store_true", help="replace FIELD.nc if middeck wrote it (only then)"
+    )
     q.add_argument("--spacing", type=float, metavar="M", help="grid spacing [m]")
     q.add_argument("--dt", type=float, metavar="S", help="time between files [s]")
     q.add_argument("--t0", type=float, default=0.0, metavar="S", help="first time [s]")
@@ -239,25 +241,6 @@ def _is_sweep_file(path: str | None) -> bool:
         return "base" in _parse_toml(read_text(path), str(path))
     except (ReadError, ScenarioError):
         return False
-
-
-def check_writable(path: Path, what: str) -> None:
-    """Raise UsageError unless ``path`` (or the folder it would be made in) can be written.
-
-    The nearest existing folder is probed with a temporary folder that is removed at once, so
-    nothing is left behind.
-    """
-    import tempfile
-
-    probe = path if path.is_dir() else path.parent
-    while not probe.exists():
-        probe = probe.parent
-    if not probe.is_dir():
-        raise UsageError(f"{what}: cannot write to {path} ({probe} is not a directory)")
-    try:
-        tempfile.TemporaryDirectory(dir=probe, prefix=".middeck-probe-").cleanup()
-    except OSError as exc:
-        raise UsageError(f"{what}: cannot write to {path} ({exc.strerror})") from None
 
 
 def _output(args, kind: str):
@@ -819,17 +802,18 @@ def cmd_airflow(args):
         if args.airflow_command == "show":
             _say(describe(args.field))
         elif args.airflow_command == "import":
-            out = Path(args.out)
-            if out.is_dir():
-                raise UsageError(f"--out: {out} is a directory; give the field's file name")
-            if out.exists() and not args.force:
-                raise UsageError(f"--out: {out} exists; use --force to overwrite it")
-            if out.exists() and not written_by_middeck(out):
+            from .io.outfile import OutputFile
+
+            if args.out.rstrip("/").lower().endswith(".zarr"):
                 raise UsageError(
-                    f"--out: {out} was not written by middeck; --force replaces only middeck's "
-                    "own output"
+                    f"--out: {args.out}: airflow import writes NetCDF; name a .nc file (Zarr "
+                    "stores are read, not written)"
                 )
-            check_writable(out, "--out")
+            # checked before any sample is read; written whole, under a lock, only over a field
+            # middeck wrote (and only with --force)
+            out = OutputFile(
+                args.out, "an air field", written_by_middeck, force=args.force, option="--out"
+            )
             report = import_points(
                 args.inputs,
                 out,
@@ -844,6 +828,8 @@ def cmd_airflow(args):
                 speed_unit=args.speed_unit,
                 seed=args.seed,
             )
+            for note in report.notes:
+                print(f"note: {_one_line(note)}", file=sys.stderr)
             _say(report.text())
         else:
             raise UsageError("airflow: give an action, import or show")

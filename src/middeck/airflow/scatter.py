@@ -32,18 +32,41 @@ import csv
 import math
 import re
 from dataclasses import dataclass
+from dataclasses import field as dataclass_field
 from pathlib import Path
 
 import numpy as np
 
-from .field import AirflowError, field_attrs, write_field
+from .field import (
+    MAX_FIELD_COORD_M,
+    MAX_FIELD_SPEED_M_S,
+    MAX_FIELD_TIME_S,
+    AirflowError,
+    field_attrs,
+    write_field,
+)
 
 LENGTH_FACTORS = {"m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.0254, "ft": 0.3048}
 SPEED_FACTORS = {"m/s": 1.0, "cm/s": 0.01, "mm/s": 0.001, "ft/min": 0.3048 / 60.0, "ft/s": 0.3048}
 METHODS = ("linear", "nearest", "rbf")
 FILLS = ("nearest", "zero")
-MAX_GRID_NODES = 50_000_000
+IMPORT_BYTES_PER_NODE = 80
+"""[bytes] memory an import takes per grid node, estimated before anything is allocated: one
+step's gridded float64 velocities (24), the held-out check's grid of them (24), the hull masks,
+the conversion while writing. Measured (peak resident memory over the imports' own): 60 bytes a
+node at 8e6 nodes, 67 at 1e6 (linear and nearest)."""
+IMPORT_CHUNK_BYTES = 250_000_000
+"""[bytes] memory of the chunk of nodes in flight, added to the estimate: the rbf's neighbour
+lists for :data:`NODE_CHUNK` nodes took 170 MB (measured), the other methods far less."""
+MAX_IMPORT_BYTES = 4_000_000_000
+"""[bytes] the most memory an import may take (4 GB), whatever the machine has."""
+MAX_GRID_NODES = (MAX_IMPORT_BYTES - IMPORT_CHUNK_BYTES) // IMPORT_BYTES_PER_NODE
+"""Largest grid ``airflow import`` makes: 46.9 million nodes (4 GB); fewer when the machine has
+less memory available (:func:`check_grid_memory`)."""
+NODE_CHUNK = 1 << 16
+"""Grid nodes evaluated at a time (an rbf chunk of 64 neighbours each takes about 70 MB)."""
 _VELOCITY_NAMES = (("vx", "vy", "vz"), ("u", "v", "w"), ("vp_x", "vp_y", "vp_z"))
+_TIME_NAMES = ("t", "time")
 
 
 @dataclass
@@ -54,6 +77,7 @@ class Samples:
     velocity: np.ndarray  # (N, 3) [m/s]
     time: float | None  # [s] from the file (CSV time column), else None
     source: str  # file name, and line range, for messages
+    lines: np.ndarray | None = None  # (N,) the line of each sample in its file
 
 
 def _number_rows(path, rows, ncol, what):
@@ -109,8 +133,23 @@ def _velocity_columns(path, names: list[str]) -> tuple[list[int], list[int]]:
     raise AirflowError(f"{path}: no velocity columns (vx, vy, vz or u, v, w) in {names}")
 
 
-def read_pcd(path: Path) -> Samples:
-    """A PCD v0.7 ASCII point cloud with x y z and three velocity fields."""
+def _ignored(path, names: list[str], used: list[int], what: str) -> str | None:
+    """A note naming the columns (or PCD fields) the import does not use, or None."""
+    left = [n.strip() or f"(unnamed column {i + 1})" for i, n in enumerate(names) if i not in used]
+    if not left:
+        return None
+    what = what if len(left) == 1 else what + "s"
+    return (
+        f"{path}: ignored the {what} {', '.join(left)} (used: "
+        f"{', '.join(names[i].strip() for i in used)})"
+    )
+
+
+def read_pcd(path: Path) -> tuple[Samples, str | None]:
+    """A PCD v0.7 ASCII point cloud with x y z and three velocity fields.
+
+    Returns ``(samples, note)``: the note names the fields not used (None if every one is).
+    """
     text = _read_text(path)
     lines = text.splitlines()
     header: dict[str, list[str]] = {}
@@ -143,7 +182,8 @@ def read_pcd(path: Path) -> Samples:
         raise AirflowError(
             f"{path}: the header declares POINTS {declared[0]} but {arr.shape[0]} data lines follow"
         )
-    return Samples(arr[:, pos], arr[:, vel], None, str(path))
+    s = Samples(arr[:, pos], arr[:, vel], None, str(path), np.array([r[0] for r in rows]))
+    return s, _ignored(path, fields, pos + vel, "PCD field")
 
 
 def read_xyz(path: Path) -> Samples:
@@ -155,11 +195,14 @@ def read_xyz(path: Path) -> Samples:
         if s:
             rows.append((i, s.split()))
     arr = _number_rows(path, rows, 6, "x y z vx vy vz")
-    return Samples(arr[:, :3], arr[:, 3:], None, str(path))
+    return Samples(arr[:, :3], arr[:, 3:], None, str(path), np.array([r[0] for r in rows]))
 
 
-def read_csv(path: Path) -> list[Samples]:
-    """A CSV with a header; a ``t`` or ``time`` column splits it into time steps."""
+def read_csv(path: Path) -> tuple[list[Samples], str | None]:
+    """A CSV with a header; a ``t`` or ``time`` column splits it into time steps.
+
+    Returns ``(steps, note)``: the note names the columns not used (None if every one is).
+    """
     text = _read_text(path)
     reader = csv.reader(text.splitlines())
     rows = []
@@ -175,28 +218,42 @@ def read_csv(path: Path) -> list[Samples]:
         raise AirflowError(f"{path}: empty CSV (no header line)")
     pos, vel = _velocity_columns(path, header)
     low = [h.strip().lower() for h in header]
-    tcol = next((low.index(n) for n in ("t", "time") if n in low), None)
+    tcol = next((low.index(n) for n in _TIME_NAMES if n in low), None)
     arr = _number_rows(path, rows, len(header), ", ".join(h.strip() for h in header))
+    lines = np.array([r[0] for r in rows], dtype=np.int64)
+    note = _ignored(path, header, pos + vel + ([] if tcol is None else [tcol]), "column")
     if tcol is None:
-        return [Samples(arr[:, pos], arr[:, vel], None, str(path))]
+        return [Samples(arr[:, pos], arr[:, vel], None, str(path), lines)], note
     out = []
     for t in np.unique(arr[:, tcol]):
         m = arr[:, tcol] == t
-        out.append(Samples(arr[m][:, pos], arr[m][:, vel], float(t), f"{path} at t = {t:g} s"))
-    return out
+        out.append(
+            Samples(arr[m][:, pos], arr[m][:, vel], float(t), f"{path} at t = {t:g} s", lines[m])
+        )
+    return out, note
 
 
-def read_samples(path: str | Path) -> list[Samples]:
-    """The time steps in one file, by its suffix: ``.pcd``, ``.csv`` or text."""
+def read_samples(path: str | Path, notes: list[str] | None = None) -> list[Samples]:
+    """The time steps in one file, by its suffix: ``.pcd``, ``.csv`` or text.
+
+    ``notes``, if given, receives one line per file naming the columns (CSV) or PCD fields that
+    were not used (anything but x, y, z, the velocity's three and a CSV's time column).
+    """
     path = Path(path)
     if not path.exists():
         raise AirflowError(f"{path}: no such file")
     suffix = path.suffix.lower()
+    note = None
     if suffix == ".pcd":
-        return [read_pcd(path)]
-    if suffix == ".csv":
-        return read_csv(path)
-    return [read_xyz(path)]
+        sample, note = read_pcd(path)
+        steps = [sample]
+    elif suffix == ".csv":
+        steps, note = read_csv(path)
+    else:
+        steps = [read_xyz(path)]
+    if note and notes is not None:
+        notes.append(note)
+    return steps
 
 
 def _natural_key(p: Path):
@@ -207,7 +264,13 @@ def _name_time(p: Path, unit: str) -> float:
     nums = re.findall(r"\d+", p.stem)
     if not nums:
         raise AirflowError(f"{p}: no number in the file name to take the time from")
-    return int(nums[-1]) * (1e-3 if unit == "ms" else 1.0)
+    t = float(int(nums[-1])) * (1e-3 if unit == "ms" else 1.0)  # at most 255 digits: finite
+    if not abs(t) <= MAX_FIELD_TIME_S:
+        raise AirflowError(
+            f"{p}: the time {t:g} s from the name is beyond {MAX_FIELD_TIME_S:g} s, the bound "
+            "for a field's times"
+        )
+    return t
 
 
 @dataclass
@@ -223,31 +286,81 @@ class Grid:
         return (self.x.size, self.y.size, self.z.size)
 
     @property
+    def size(self) -> int:
+        return math.prod(self.shape)
+
+    @property
     def spacing(self):
         return np.array([(c[-1] - c[0]) / (c.size - 1) for c in (self.x, self.y, self.z)])
 
-    def nodes(self) -> np.ndarray:
-        """(NX * NY * NZ, 3) node positions, x slowest."""
-        return np.stack(np.meshgrid(self.x, self.y, self.z, indexing="ij"), axis=-1).reshape(-1, 3)
+    def nodes(self, start: int = 0, stop: int | None = None) -> np.ndarray:
+        """(stop - start, 3) [m] positions of the nodes ``start .. stop - 1`` (x slowest)."""
+        stop = self.size if stop is None else stop
+        i, j, k = np.unravel_index(np.arange(start, stop), self.shape)
+        return np.stack([self.x[i], self.y[j], self.z[k]], axis=-1)
+
+    def chunks(self):
+        """``(start, stop)`` ranges of at most :data:`NODE_CHUNK` nodes covering the grid."""
+        for a in range(0, self.size, NODE_CHUNK):
+            yield a, min(a + NODE_CHUNK, self.size)
+
+
+def available_memory() -> int | None:
+    """[bytes] the memory the system can give without swapping (``MemAvailable``), or None."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        return None
+    return None
+
+
+def check_grid_memory(shape, spacing: float | None = None) -> None:
+    """Refuse a grid whose import would take more memory than allowed, before allocating it.
+
+    The estimate is :data:`IMPORT_BYTES_PER_NODE` per node and :data:`IMPORT_CHUNK_BYTES`; the
+    limit the smaller of :data:`MAX_IMPORT_BYTES` and 80 % of the memory the system has available
+    now (``MemAvailable``).
+    """
+    nodes = math.prod(int(n) for n in shape)
+    need = nodes * IMPORT_BYTES_PER_NODE + IMPORT_CHUNK_BYTES
+    limit, why = MAX_IMPORT_BYTES, f"the limit of {MAX_IMPORT_BYTES / 1e9:g} GB"
+    avail = available_memory()
+    if avail is not None and 0.8 * avail < limit:
+        limit, why = int(0.8 * avail), f"80 % of the {avail / 1e9:.3g} GB this machine has free"
+    if need > limit:
+        grid = " x ".join(str(int(n)) for n in shape)
+        how = f"--spacing {spacing:g} m gives " if spacing is not None else ""
+        raise AirflowError(
+            f"{how}a grid of {grid} = {nodes} nodes, which needs about {need / 1e9:.3g} GB to "
+            f"import ({IMPORT_BYTES_PER_NODE} bytes a node and {IMPORT_CHUNK_BYTES / 1e6:g} MB), "
+            f"more than {why} (at most "
+            f"{max(0, limit - IMPORT_CHUNK_BYTES) // IMPORT_BYTES_PER_NODE} nodes); choose a "
+            "larger --spacing"
+        )
 
 
 def make_grid(points: np.ndarray, spacing: float | None, bounds=None) -> Grid:
     """The grid over ``bounds`` ((3, 2) [m], default the points' box) at about ``spacing`` [m].
 
-    The default spacing is the median distance from a sample to its nearest neighbour. Each axis
-    gets ``round(extent / spacing) + 1`` nodes (at least 2) spanning the whole extent.
+    The default spacing is the median distance from a sample to its nearest other position (a
+    duplicated sample is one position). Each axis gets ``round(extent / spacing) + 1`` nodes (at
+    least 2) spanning the whole extent. A grid whose import would not fit in memory is refused
+    before it is made (:func:`check_grid_memory`).
     """
     from scipy.spatial import cKDTree
 
     if spacing is None:
-        d, _ = cKDTree(points).query(points, k=2)
-        nn = d[:, 1][d[:, 1] > 0]
-        if nn.size == 0:
+        unique = np.unique(points, axis=0)
+        if unique.shape[0] < 2:
             raise AirflowError("every sample is at the same position; cannot choose a spacing")
-        spacing = float(np.median(nn))
+        d, _ = cKDTree(unique).query(unique, k=2)
+        spacing = float(np.median(d[:, 1]))
     b = np.stack([points.min(axis=0), points.max(axis=0)], axis=-1) if bounds is None else bounds
     b = np.asarray(b, dtype=float)
-    axes = []
+    counts = []
     for a in range(3):
         lo, hi = b[a]
         if not hi > lo:
@@ -255,22 +368,20 @@ def make_grid(points: np.ndarray, spacing: float | None, bounds=None) -> Grid:
                 f"the samples do not span the {'xyz'[a]} axis ({lo:g} .. {hi:g} m); a field needs "
                 "a 3-D box"
             )
-        n = max(2, int(round((hi - lo) / spacing)) + 1)
-        axes.append(np.linspace(lo, hi, n))
-    grid = Grid(*axes)
-    if math.prod(grid.shape) > MAX_GRID_NODES:
-        raise AirflowError(
-            f"--spacing {spacing:g} m gives {math.prod(grid.shape)} nodes (limit {MAX_GRID_NODES})"
-        )
-    return grid
+        counts.append(max(2, int(round(min((hi - lo) / spacing, 1e15))) + 1))
+    check_grid_memory(counts, spacing)
+    return Grid(*(np.linspace(b[a][0], b[a][1], counts[a]) for a in range(3)))
 
 
 class _Gridder:
-    """Scattered samples to grid nodes, reusing the triangulation while the points stay put."""
+    """Scattered samples to grid nodes, reusing the triangulation while the points stay put.
+
+    The nodes are evaluated :data:`NODE_CHUNK` at a time, so that no method holds more than one
+    chunk's temporaries (the rbf's neighbour lists, the linear method's barycentric weights).
+    """
 
     def __init__(self, grid: Grid, method: str, fill: str):
         self.grid = grid
-        self.nodes = grid.nodes()
         self.method = method
         self.fill = fill
         self._points = None
@@ -291,29 +402,37 @@ class _Gridder:
             ) from None
         self._tree = cKDTree(points)
         self._points = points.copy()
-        self.inside = self._tri.find_simplex(self.nodes) >= 0
+        inside = np.empty(self.grid.size, dtype=bool)
+        for a, b in self.grid.chunks():
+            inside[a:b] = self._tri.find_simplex(self.grid.nodes(a, b)) >= 0
+        self.inside = inside
 
     def __call__(self, points, velocity) -> np.ndarray:
         from scipy.interpolate import LinearNDInterpolator, RBFInterpolator
 
         self._geometry(points)
         if self.method == "linear":
-            out = LinearNDInterpolator(self._tri, velocity)(self.nodes)
+            f = LinearNDInterpolator(self._tri, velocity)
         elif self.method == "nearest":
-            out = velocity[self._tree.query(self.nodes)[1]]
+
+            def f(q):
+                return velocity[self._tree.query(q)[1]]
+
         else:
             k = min(64, points.shape[0])
-            out = RBFInterpolator(points, velocity, neighbors=k, kernel="thin_plate_spline")(
-                self.nodes
-            )
-        out = np.asarray(out, dtype=float)
-        # off the hull (and wherever the linear interpolant found no simplex: its tolerance is not
-        # find_simplex's)
-        far = ~self.inside | np.isnan(out).any(axis=-1)
-        if self.fill == "zero":
-            out[far] = 0.0
-        elif far.any():
-            out[far] = velocity[self._tree.query(self.nodes[far])[1]]
+            f = RBFInterpolator(points, velocity, neighbors=k, kernel="thin_plate_spline")
+        out = np.empty((self.grid.size, 3))
+        for a, b in self.grid.chunks():
+            q = self.grid.nodes(a, b)
+            o = np.asarray(f(q), dtype=float)
+            # off the hull (and wherever the linear interpolant found no simplex: its tolerance is
+            # not find_simplex's)
+            far = ~self.inside[a:b] | np.isnan(o).any(axis=-1)
+            if self.fill == "zero":
+                o[far] = 0.0
+            elif far.any():
+                o[far] = velocity[self._tree.query(q[far])[1]]
+            out[a:b] = o
         return out.reshape(self.grid.shape + (3,))
 
 
@@ -321,7 +440,8 @@ class _Holdout:
     """The held-out check: the grid built without a share of the samples, at those samples.
 
     One draw of held-out samples per set of sample positions, so that steps with the same points
-    share the triangulation of the kept ones.
+    share the triangulation of the kept ones. Held-out samples outside the grid's box (samples
+    that moved out of the first step's box) are not compared: the field says nothing there.
     """
 
     def __init__(self, grid: Grid, method: str, fill: str, share: float, rng):
@@ -344,11 +464,16 @@ class _Holdout:
         held = self._held
         keep = np.setdiff1d(np.arange(n), held)
         grid = self.grid
+        lo = np.array([grid.x[0], grid.y[0], grid.z[0]])
+        hi = np.array([grid.x[-1], grid.y[-1], grid.z[-1]])
+        held = held[np.all((samples.points[held] >= lo) & (samples.points[held] <= hi), axis=-1)]
+        if held.size == 0:
+            return None
         field = self.gridder(samples.points[keep], samples.velocity[keep])
         interp = RegularGridInterpolator((grid.x, grid.y, grid.z), field, method="linear")
         err = np.linalg.norm(interp(samples.points[held]) - samples.velocity[held], axis=-1)
         speed = np.linalg.norm(samples.velocity[held], axis=-1)
-        return math.sqrt(np.mean(err**2)), float(err.max()), math.sqrt(np.mean(speed**2)), k
+        return math.sqrt(np.mean(err**2)), float(err.max()), math.sqrt(np.mean(speed**2)), held.size
 
 
 @dataclass
@@ -367,6 +492,7 @@ class ImportReport:
     holdout_count: int
     holdout_steps: list[int]
     out: Path
+    notes: list[str] = dataclass_field(default_factory=list)  # what was ignored or merged
 
     def text(self) -> str:
         g = self.grid
@@ -383,8 +509,10 @@ class ImportReport:
         ]
         if self.times is None:
             lines.append("  time        steady")
+        elif self.times.size == 1:
+            lines.append(f"  time        one step at {self.times[0]:g} s (steady)")
         else:
-            dt = (self.times[-1] - self.times[0]) / max(1, self.times.size - 1)
+            dt = (self.times[-1] - self.times[0]) / (self.times.size - 1)
             lines.append(
                 f"  time        {self.times[0]:g} .. {self.times[-1]:g} s every {dt:.6g} s"
             )
@@ -406,6 +534,73 @@ class ImportReport:
         return "\n".join(lines)
 
 
+def _check_samples(s: Samples, notes: list[str]) -> Samples:
+    """Refuse samples a cabin cannot hold; merge exact duplicates (with a note).
+
+    Positions beyond +-:data:`MAX_FIELD_COORD_M` and speeds beyond :data:`MAX_FIELD_SPEED_M_S`
+    are refused, naming the line. Two samples at one position with different velocities are
+    refused (no interpolation can honour both); repeated identical samples are kept once.
+    """
+
+    def line(i):
+        return f"line {int(s.lines[i])}" if s.lines is not None else f"sample {i + 1}"
+
+    far = ~np.all(np.abs(s.points) <= MAX_FIELD_COORD_M, axis=-1)
+    if far.any():
+        i = int(np.argmax(far))
+        raise AirflowError(
+            f"{s.source} {line(i)}: the position ({', '.join(f'{v:g}' for v in s.points[i])}) m "
+            f"is beyond +-{MAX_FIELD_COORD_M:g} m, the bound for a cabin field (check "
+            "--length-unit)"
+        )
+    speed = np.linalg.norm(s.velocity, axis=-1)
+    fast = ~(speed <= MAX_FIELD_SPEED_M_S)
+    if fast.any():
+        i = int(np.argmax(fast))
+        raise AirflowError(
+            f"{s.source} {line(i)}: a speed of {speed[i]:.4g} m/s, beyond the "
+            f"{MAX_FIELD_SPEED_M_S:g} m/s bound for cabin air (check --speed-unit)"
+        )
+    _, first, inverse = np.unique(s.points, axis=0, return_index=True, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    if first.size == s.points.shape[0]:
+        return s
+    differ = np.any(s.velocity != s.velocity[first[inverse]], axis=-1)
+    if differ.any():
+        i = int(np.argmax(differ))
+        j = int(first[inverse[i]])
+        raise AirflowError(
+            f"{s.source} {line(j)} and {line(i)}: two samples at the same position "
+            f"({', '.join(f'{v:g}' for v in s.points[i])}) m with different velocities; keep one"
+        )
+    keep = np.sort(first)
+    notes.append(
+        f"{s.source}: {s.points.shape[0] - keep.size} repeated samples (same position and "
+        "velocity) taken once"
+    )
+    return Samples(
+        s.points[keep],
+        s.velocity[keep],
+        s.time,
+        s.source,
+        None if s.lines is None else s.lines[keep],
+    )
+
+
+def _check_gridded(step: np.ndarray, k: int, method: str) -> np.ndarray:
+    """Refuse a gridded step that is not finite or beyond the speed bound (rbf can overshoot)."""
+    speed = np.sqrt(np.einsum("...i,...i->...", step, step))
+    bad = ~(speed <= MAX_FIELD_SPEED_M_S)
+    if bad.any():
+        i, j, l = (int(a) for a in np.unravel_index(int(np.argmax(bad)), bad.shape))
+        raise AirflowError(
+            f"the gridded field (--method {method}) has a speed of {speed[i, j, l]:.4g} m/s at "
+            f"time={k}, z={l}, y={j}, x={i}, beyond the {MAX_FIELD_SPEED_M_S:g} m/s bound for "
+            "cabin air; try --method linear"
+        )
+    return step
+
+
 def import_points(
     inputs,
     out,
@@ -423,6 +618,7 @@ def import_points(
     seed: int = 0,
     dtype: str = "float32",
     title: str | None = None,
+    force: bool = False,
 ) -> ImportReport:
     """Grid scattered samples (one file per step, or a CSV with a time column) into a field file.
 
@@ -430,99 +626,146 @@ def import_points(
     ----------
     inputs : file paths or directories (every ``.pcd``, ``.csv``, ``.txt``, ``.dat`` or ``.xyz``
         file in them), taken in natural name order.
-    out : the NetCDF file to write (atomically; nothing is written on an error).
+    out : the NetCDF file to write, a path or a :class:`middeck.io.outfile.OutputFile`: checked
+        before any input is read, written whole under a lock, and an existing file replaced only
+        with ``force`` and only if middeck wrote it (:func:`~middeck.airflow.field.
+        written_by_middeck`); nothing is written, and no folder is left, on an error.
     spacing : [m] node spacing (default: the median nearest-neighbour distance).
     bounds : (3, 2) [m] grid box (default: the first step's samples' box).
     dt, t0 : [s] time step between files and the first time; or ``time_from_name`` ``"s"`` or
         ``"ms"``: the last number in each file name is its time (Int-Ball2: milliseconds).
     method, fill : see the module doc. ``holdout`` : share of samples left out for the error.
     length_unit, speed_unit : units of the inputs (converted to m and m/s).
+    seed : a whole number >= 0, the held-out draw.
+    force : replace an earlier field of middeck's at ``out``.
+
+    Every sample is checked (a finite number, a position within +-:data:`MAX_FIELD_COORD_M`, a
+    speed within :data:`MAX_FIELD_SPEED_M_S`; see :func:`_check_samples`), and so is every
+    gridded step before it is written. Columns that are not used are named in the report's
+    ``notes``.
     """
+    from ..io.outfile import OutputFile
+    from .field import written_by_middeck
+
     if method not in METHODS:
         raise AirflowError(f"--method: {method!r} (allowed: {', '.join(METHODS)})")
     if fill not in FILLS:
         raise AirflowError(f"--fill: {fill!r} (allowed: {', '.join(FILLS)})")
     if not 0.0 <= holdout < 0.5:
         raise AirflowError(f"--holdout: {holdout:g} (allowed: 0 <= share < 0.5)")
-    if spacing is not None and not spacing > 0:
-        raise AirflowError(f"--spacing: must be > 0 (got {spacing:g})")
-    files = []
-    for item in inputs:
-        p = Path(item)
-        if p.is_dir():
-            files += [
-                f
-                for f in p.iterdir()
-                if f.suffix.lower() in (".pcd", ".csv", ".txt", ".dat", ".xyz")
-            ]
-        elif p.exists():  # a regular file, or refused by the bounded reader
-            files.append(p)
-        else:
-            raise AirflowError(f"{p}: no such file or directory")
-    files = sorted(set(files), key=_natural_key)
-    if not files:
-        raise AirflowError("no input files (.pcd, .csv, .txt, .dat or .xyz)")
-    lf, sf = LENGTH_FACTORS[length_unit], SPEED_FACTORS[speed_unit]
+    if spacing is not None and not (math.isfinite(spacing) and spacing > 0):
+        raise AirflowError(f"--spacing: must be a finite number > 0 (got {spacing:g})")
+    if dt is not None and not (math.isfinite(dt) and dt > 0):
+        raise AirflowError(f"--dt: must be a finite number > 0 (got {dt:g})")
+    if not (math.isfinite(t0) and abs(t0) <= MAX_FIELD_TIME_S):
+        raise AirflowError(
+            f"--t0: must be a finite number within +-{MAX_FIELD_TIME_S:g} s (got {t0:g})"
+        )
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise AirflowError(f"--seed: must be a whole number >= 0 (got {seed})")
+    if isinstance(out, OutputFile):
+        target = out
+    else:
+        if str(out).rstrip("/").lower().endswith(".zarr"):
+            raise AirflowError(
+                f"--out: {out}: airflow import writes NetCDF; name a .nc file (Zarr stores are "
+                "read, not written)"
+            )
+        target = OutputFile(out, "an air field", written_by_middeck, force=force, option="--out")
+    # the lock is held from here: a second writer of the same file is refused at once; on an
+    # error the temporary and the folders made for it go
+    with target as o:
+        files = []
+        for item in inputs:
+            p = Path(item)
+            if p.is_dir():
+                try:
+                    files += [
+                        f
+                        for f in p.iterdir()
+                        if f.suffix.lower() in (".pcd", ".csv", ".txt", ".dat", ".xyz")
+                    ]
+                except OSError as exc:
+                    raise AirflowError(f"{p}: cannot list the folder ({exc.strerror})") from None
+            elif p.exists():  # a regular file, or refused by the bounded reader
+                files.append(p)
+            else:
+                raise AirflowError(f"{p}: no such file or directory")
+        files = sorted(set(files), key=_natural_key)
+        if not files:
+            raise AirflowError("no input files (.pcd, .csv, .txt, .dat or .xyz)")
+        lf, sf = LENGTH_FACTORS[length_unit], SPEED_FACTORS[speed_unit]
+        notes: list[str] = []
 
-    def steps_of(f):
-        for s in read_samples(f):
-            if s.points.shape[0] < 4:
-                raise AirflowError(f"{s.source}: {s.points.shape[0]} samples (at least 4)")
-            s.points = s.points * lf
-            s.velocity = s.velocity * sf
-            yield s
+        def steps_of(f):
+            for s in read_samples(f, notes):
+                if s.points.shape[0] < 4:
+                    raise AirflowError(f"{s.source}: {s.points.shape[0]} samples (at least 4)")
+                s.points = s.points * lf
+                s.velocity = s.velocity * sf
+                yield _check_samples(s, notes)
 
-    first = list(steps_of(files[0]))
-    in_file_times = first[0].time is not None
-    if in_file_times and len(files) > 1:
-        raise AirflowError("a CSV with a time column must be the only input")
-    n_steps = len(first) if in_file_times else len(files)
-    times = _times(files, first, n_steps, dt, t0, time_from_name, in_file_times)
-    grid = make_grid(first[0].points, spacing, bounds)
-    gridder = _Gridder(grid, method, fill)
-    gridder._geometry(first[0].points)
-    coverage_hull = float(np.mean(gridder.inside))
-    picks = sorted({0, n_steps // 2, n_steps - 1}) if holdout > 0 else []
-    check = _Holdout(grid, method, fill, holdout, np.random.default_rng(seed))
-    errors = []
-    n_points = first[0].points.shape[0]
+        first = list(steps_of(files[0]))
+        in_file_times = first[0].time is not None
+        if in_file_times and len(files) > 1:
+            raise AirflowError("a CSV with a time column must be the only input")
+        n_steps = len(first) if in_file_times else len(files)
+        times = _times(files, first, n_steps, dt, t0, time_from_name, in_file_times)
+        grid = make_grid(first[0].points, spacing, bounds)
+        gridder = _Gridder(grid, method, fill)
+        gridder._geometry(first[0].points)
+        coverage_hull = float(np.mean(gridder.inside))
+        from scipy.spatial import cKDTree
 
-    def all_steps():
-        for k, s in enumerate(first if in_file_times else _iter_files(files, first, steps_of)):
-            if k in picks:
-                e = check(s)
-                if e is not None:
-                    errors.append(e)
-            yield gridder(s.points, s.velocity)
+        tree = cKDTree(first[0].points)
+        near = 0
+        for a, b in grid.chunks():
+            d = tree.query(grid.nodes(a, b), distance_upper_bound=grid.spacing.max())[0]
+            near += int(np.count_nonzero(np.isfinite(d)))
+        del tree
+        picks = sorted({0, n_steps // 2, n_steps - 1}) if holdout > 0 else []
+        check = _Holdout(grid, method, fill, holdout, np.random.default_rng(seed))
+        errors = []
+        n_points = first[0].points.shape[0]
 
-    src = ", ".join(f.name for f in files[:3]) + (f" ... ({len(files)} files)" * (len(files) > 3))
-    attrs = field_attrs(
-        title or f"air velocity gridded from {files[0].name}",
-        f"scattered samples from {src}",
-        synthetic=False,
-        history=f"middeck airflow import, method {method}, fill {fill}",
-    )
-    write_field(out, grid.x, grid.y, grid.z, times, all_steps(), attrs, dtype)
-    from scipy.spatial import cKDTree
+        def all_steps():
+            for k, s in enumerate(first if in_file_times else _iter_files(files, first, steps_of)):
+                if k in picks:
+                    e = check(s)
+                    if e is not None:
+                        errors.append((k, e))
+                yield _check_gridded(gridder(s.points, s.velocity), k, method)
 
-    near = cKDTree(first[0].points).query(grid.nodes(), distance_upper_bound=grid.spacing.max())[0]
-    with_errors = [e for e in errors if e is not None]
-    return ImportReport(
-        n_steps=n_steps,
-        n_points=n_points,
-        grid=grid,
-        times=times,
-        coverage_hull=coverage_hull,
-        coverage_near=float(np.mean(np.isfinite(near))),
-        holdout_rms=math.sqrt(np.mean([e[0] ** 2 for e in with_errors])) if with_errors else None,
-        holdout_max=max(e[1] for e in with_errors) if with_errors else None,
-        holdout_speed_rms=math.sqrt(np.mean([e[2] ** 2 for e in with_errors]))
-        if with_errors
-        else None,
-        holdout_count=with_errors[0][3] if with_errors else 0,
-        holdout_steps=picks if with_errors else [],
-        out=Path(out),
-    )
+        src = ", ".join(f.name for f in files[:3])
+        src += f" ... ({len(files)} files)" * (len(files) > 3)
+        attrs = field_attrs(
+            title or f"air velocity gridded from {files[0].name}",
+            f"scattered samples from {src}",
+            synthetic=False,
+            history=f"middeck airflow import, method {method}, fill {fill}",
+        )
+        write_field(o.path, grid.x, grid.y, grid.z, times, all_steps(), attrs, dtype, atomic=False)
+        with_errors = [e for _, e in errors]
+        report = ImportReport(
+            n_steps=n_steps,
+            n_points=n_points,
+            grid=grid,
+            times=times,
+            coverage_hull=coverage_hull,
+            coverage_near=near / grid.size,
+            holdout_rms=math.sqrt(np.mean([e[0] ** 2 for e in with_errors]))
+            if with_errors
+            else None,
+            holdout_max=max(e[1] for e in with_errors) if with_errors else None,
+            holdout_speed_rms=math.sqrt(np.mean([e[2] ** 2 for e in with_errors]))
+            if with_errors
+            else None,
+            holdout_count=with_errors[0][3] if with_errors else 0,
+            holdout_steps=[k for k, _ in errors],
+            out=Path(target.raw),
+            notes=notes,
+        )
+    return report
 
 
 def _iter_files(files, first, steps_of):
@@ -532,26 +775,40 @@ def _iter_files(files, first, steps_of):
 
 
 def _times(files, first, n_steps, dt, t0, time_from_name, in_file_times):
+    """The field's times (None for one steady step), checked like a field file's."""
     if in_file_times:
         if dt is not None or time_from_name:
             raise AirflowError("the CSV's time column gives the times; drop --dt/--time-from-name")
         times = np.array([s.time for s in first])
-    elif n_steps == 1:
+    elif dt is not None and time_from_name is not None:
+        raise AirflowError("give --dt or --time-from-name, not both")
+    elif n_steps == 1 and dt is None and time_from_name is None:
         return None
-    elif (dt is None) == (time_from_name is None):
+    elif dt is None and time_from_name is None:
         raise AirflowError(
             f"{n_steps} input files: give the time step with --dt S or --time-from-name s|ms"
         )
     elif dt is not None:
-        if not dt > 0:
-            raise AirflowError(f"--dt: must be > 0 (got {dt:g})")
-        return t0 + dt * np.arange(n_steps)
+        times = t0 + dt * np.arange(n_steps)
     else:
         times = np.array([_name_time(f, time_from_name) for f in files])
+    if not np.all(np.abs(times) <= MAX_FIELD_TIME_S):
+        i = int(np.argmax(~(np.abs(times) <= MAX_FIELD_TIME_S)))
+        raise AirflowError(
+            f"time {times[i]:g} s of step {i} is beyond +-{MAX_FIELD_TIME_S:g} s, the bound for a "
+            "field's times"
+        )
+    if times.size < 2:
+        return times
     d = np.diff(times)
     if np.any(d <= 0):
         i = int(np.argmax(d <= 0))
-        raise AirflowError(f"times are not increasing: {times[i + 1]:g} s follows {times[i]:g} s")
+        raise AirflowError(
+            f"times are not increasing: {times[i + 1]:g} s follows {times[i]:g} s (a --t0 so large "
+            "that --dt is lost in its rounding gives this too)"
+            if dt is not None
+            else f"times are not increasing: {times[i + 1]:g} s follows {times[i]:g} s"
+        )
     mean = (times[-1] - times[0]) / (times.size - 1)
     if np.max(np.abs(d - mean)) > 1e-6 * mean:
         i = int(np.argmax(np.abs(d - mean)))
