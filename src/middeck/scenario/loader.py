@@ -330,7 +330,7 @@ def read_csv_table(name: str, folder: Path | None, key: str, parse=None):
 
     import numpy as np
 
-    from ..core.thruster import force_curve_from_csv
+    from ..core.thruster import UnknownColumn, force_curve_from_csv
     from ..io.read import ReadError, read_text
 
     parse = force_curve_from_csv if parse is None else parse
@@ -352,6 +352,15 @@ def read_csv_table(name: str, folder: Path | None, key: str, parse=None):
             key,
             f"{_short(name)}: the table's numbers are out of range (valve positions 0-100 cm in "
             f"steps of at least 0.001 cm, forces 0-1000 N)",
+        ) from None
+    except UnknownColumn as exc:
+        # named by position only when the file was named inside a scenario (its content is
+        # never shown); a file named on the command line is the user's own: its header is shown
+        shown = "" if folder is not None else f" ({_short(exc.name, 40)!r})"
+        raise ScenarioError(
+            key,
+            f"{_short(name)}: column {exc.index}{shown} of the header is not a column of the "
+            f"table (allowed: {exc.allowed}); remove it",
         ) from None
     except csv.Error as exc:
         reason = (
