@@ -59,11 +59,21 @@ def _dataset_digest(ds) -> dict:
     return out
 
 
+def _plain(o):
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(type(o).__name__)
+
+
 def _verify_digest(res) -> dict:
     d = res.to_dict()
     d.pop("seconds", None)
     return {
-        r["key"]: hashlib.sha256(json.dumps(r, sort_keys=True).encode()).hexdigest()[:16]
+        r["key"]: hashlib.sha256(
+            json.dumps(r, sort_keys=True, default=_plain).encode()
+        ).hexdigest()[:16]
         for r in d["requirements"]
     } | {"headline": d["headline"]}
 

@@ -344,6 +344,8 @@ def test_a_sweep_whose_worker_dies_exits_3_naming_the_runs(tmp_path, capsys, mon
     exit 3 with one line naming the block's runs, the lock released (it used to be an internal
     error, exit 4, after 8 resubmissions)."""
     import dask
+    import distributed  # noqa: F401 - its defaults in dask's config before the set below, which
+    # would otherwise remove the whole "distributed" table on leaving (and break later clients)
 
     sweep = tmp_path / "s.toml"
     sweep.write_text(
