@@ -94,9 +94,9 @@ def kernel_cost(calls: int = 200_000) -> dict:
 
     sys.path.insert(0, str(ROOT / "examples"))
     import middeck
+    from middeck import params
     from middeck.core.airfield import air_field_wrench_kernel
     from middeck.engine.flyer import jets_at
-    from middeck.scenario import build
 
     @nb.njit
     def loop_field(n, r, v, q, w, p):
@@ -131,13 +131,13 @@ def kernel_cost(calls: int = 200_000) -> dict:
                     "disturbances.air_field.time_mode": "loop",
                 },
             )
-            p = build.air_field_params(s)
+            p = params.air_field_params(s)
             args = (r, (0.01, 0.0, 0.0), q, (0.0, 0.0, 0.01), p)
             loop_field(10, *args)
             t0 = time.perf_counter()
             loop_field(calls, *args)
             out[f"air_field_{n}_points_ns"] = round(1e9 * (time.perf_counter() - t0) / calls, 1)
-        fp = build.flyer_params(middeck.preset("iss-freeflyer"))
+        fp = params.flyer_params(middeck.preset("iss-freeflyer"))
         loop_jets(10, r, q, fp)
         t0 = time.perf_counter()
         loop_jets(calls, r, q, fp)

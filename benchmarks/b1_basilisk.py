@@ -65,7 +65,7 @@ TOLERANCE = 1e-9
 
 def _config():
     import middeck
-    from middeck.scenario.build import host_config
+    from middeck.params import host_config
 
     return host_config(middeck.preset("dice-shuttle-1997"))
 

@@ -18,9 +18,9 @@ from collections import defaultdict
 
 def run(calls: int = 11) -> dict:
     import middeck
+    from middeck import params
     from middeck.engine import closed_loop as cl
     from middeck.engine import host
-    from middeck.scenario import build
     from middeck.sim import batch, results
     from middeck.sim import requirements as rq
     from middeck.sim import run as run_mod
@@ -49,10 +49,10 @@ def run(calls: int = 11) -> dict:
         (host, "host_kernel", "host: compiled RK4 kernel"),
         (host, "_dcm_BO_from", "host: dcm_BO (numpy einsum)"),
         (cl, "closed_loop_kernel", "closed-loop kernel (with dispatch)"),
-        (build, "host_config", "set-up: host configuration"),
-        (build, "loop_params", "set-up: loop parameters"),
-        (build, "flyer_params", "set-up: free-flyer parameters"),
-        (build, "axis_authority", static),
+        (params, "host_config", "set-up: host configuration"),
+        (params, "loop_params", "set-up: loop parameters"),
+        (params, "flyer_params", "set-up: free-flyer parameters"),
+        (params, "axis_authority", static),
         (rq, "runaway", static),
         (rq, "speed_limit", static),
         (batch, "_collect", "records: _collect"),

@@ -28,9 +28,9 @@ WHEELS = Path(__file__).resolve().parents[1] / "examples" / "dice-wheels.toml"
 
 def run(repeats: int = 5) -> dict:
     import middeck
+    from middeck import params
     from middeck.engine import closed_loop as cl
     from middeck.engine.host import propagate_host
-    from middeck.scenario import build
     from middeck.sim import results
     from middeck.sim.batch import clear_caches
     from middeck.sim.run import initial_loop_state
@@ -58,9 +58,9 @@ def run(repeats: int = 5) -> dict:
             middeck.simulate(s)
 
         first_wall, _ = median_time(first, repeats)
-        hs, _ = propagate_host(build.host_config(s), steps, s.simulation.dt_s)
-        p = build.flyer_params(s)
-        act, ctl, names = build.loop_params(s)
+        hs, _ = propagate_host(params.host_config(s), steps, s.simulation.dt_s)
+        p = params.flyer_params(s)
+        act, ctl, names = params.loop_params(s)
         rec = cl.allocate_loop_records(steps + 1, len(names), ctl.wheels.spin_inertia.size)
 
         def kernel(p=p, act=act, ctl=ctl, hs=hs, rec=rec, steps=steps):

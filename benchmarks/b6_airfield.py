@@ -32,9 +32,9 @@ TARGET_RATIO = 2.0
 
 def closed_loop_costs(field: str, repeats: int = 5) -> dict:
     import middeck
+    from middeck import params
     from middeck.engine import closed_loop as cl
     from middeck.engine.host import propagate_host
-    from middeck.scenario import build
     from middeck.sim.run import initial_loop_state
 
     af = "disturbances.air_field."
@@ -51,9 +51,9 @@ def closed_loop_costs(field: str, repeats: int = 5) -> dict:
         s = middeck.preset("iss-freeflyer", overrides)
         steps = s.simulation.steps
         dt = s.simulation.dt_s
-        hs, _ = propagate_host(build.host_config(s), steps, dt)
-        p = build.flyer_params(s, steps * dt)
-        act, ctl, names = build.loop_params(s)
+        hs, _ = propagate_host(params.host_config(s), steps, dt)
+        p = params.flyer_params(s, steps * dt)
+        act, ctl, names = params.loop_params(s)
         rec = cl.allocate_loop_records(steps + 1, len(names))
 
         def kernel(p=p, act=act, ctl=ctl, hs=hs, rec=rec, steps=steps, dt=dt):
@@ -69,7 +69,7 @@ def closed_loop_costs(field: str, repeats: int = 5) -> dict:
             "kernel_us_per_step": k / steps * 1e6,
             "steps": steps,
             "status": int(st.fault[0]),
-            "jets": int(p.jet_origin.shape[0]),
+            "jets": int(p.jet_origin_C.shape[0]),
             "shell_points": int(p.air_field.shell_D.shape[0]),
         }
     out["ratio_field_6_to_jets"] = (

@@ -217,9 +217,9 @@ def run(steps: int = 4200, skip: int = 100, overrides: dict | None = None) -> di
     import numpy as np
 
     import middeck
+    from middeck import params
     from middeck.engine import closed_loop as cl
     from middeck.engine.host import propagate_host
-    from middeck.scenario import build
     from middeck.sim.loop import initial_loop_state
 
     text = open(cl.__file__).read()
@@ -228,9 +228,9 @@ def run(steps: int = 4200, skip: int = 100, overrides: dict | None = None) -> di
     s = middeck.preset(
         "dice-shuttle-1997", {**(overrides or {}), "simulation.duration_s": steps * 0.1}
     )
-    hs, _ = propagate_host(build.host_config(s), steps, s.simulation.dt_s)
-    p = build.flyer_params(s)
-    act, ctl, names = build.loop_params(s)
+    hs, _ = propagate_host(params.host_config(s), steps, s.simulation.dt_s)
+    p = params.flyer_params(s)
+    act, ctl, names = params.loop_params(s)
     rng = np.random.default_rng(0)
     st = initial_loop_state(act, ctl, rng)
     st = st._replace(metrics=st.metrics.view(np.recarray))

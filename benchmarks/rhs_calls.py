@@ -20,15 +20,15 @@ def run(n: int = 100_000, repeats: int = 7) -> dict:
     import numpy as np
 
     import middeck
+    from middeck import params
     from middeck.core import airfield
     from middeck.core.sources import N_SOURCES
     from middeck.engine import flyer
     from middeck.engine.host import propagate_host
-    from middeck.scenario import build
 
     s = middeck.preset("dice-shuttle-1997", {"disturbances.air_jets.enabled": False})
-    hs, _ = propagate_host(build.host_config(s), 4200, 0.1)
-    p = build.flyer_params(s)
+    hs, _ = propagate_host(params.host_config(s), 4200, 0.1)
+    p = params.flyer_params(s)
     sf = np.empty((N_SOURCES, 3))
     st = np.empty((N_SOURCES, 3))
 

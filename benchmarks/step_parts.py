@@ -41,9 +41,9 @@ def run(repeats: int = 7) -> dict:
     import numpy as np
 
     import middeck
+    from middeck import params
     from middeck.engine import closed_loop as cl
     from middeck.engine.host import propagate_host
-    from middeck.scenario import build
     from middeck.sim.loop import initial_loop_state
 
     out = {}
@@ -52,9 +52,9 @@ def run(repeats: int = 7) -> dict:
         s = middeck.preset("dice-shuttle-1997", overrides)
         steps = s.simulation.steps
         if hs is None:  # the host does not depend on the variants
-            hs, _ = propagate_host(build.host_config(s), steps, s.simulation.dt_s)
-        p = build.flyer_params(s)
-        act, ctl, names = build.loop_params(s)
+            hs, _ = propagate_host(params.host_config(s), steps, s.simulation.dt_s)
+        p = params.flyer_params(s)
+        act, ctl, names = params.loop_params(s)
         rec = cl.allocate_loop_records(1, len(names))
         best = np.inf
         done = steps

@@ -9,10 +9,11 @@ from numpy.testing import assert_allclose
 from scipy.optimize import brentq, fsolve
 
 import middeck
+from middeck import params
 from middeck.cli import main
 from middeck.core import air_calibration as ac
 from middeck.core import air_system as air
-from middeck.scenario import ScenarioError, build
+from middeck.scenario import ScenarioError
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 RHO = 1.2
@@ -177,7 +178,7 @@ def _random_areas(p, rng, n):
 def test_mass_conservation(dice, iss, rng):
     # nozzle flows plus the leak equal the fan flow, module by module
     for s in (dice, iss):
-        p = build.air_system_params(s)
+        p = params.air_system_params(s)
         areas = _random_areas(p, rng, 20)
         op = air.operating_point(areas, RHO, p)
         module_of = p.cluster_module[p.nozzle_cluster]
@@ -187,7 +188,7 @@ def test_mass_conservation(dice, iss, rng):
 
 
 def test_momentum_and_pressure_forms_of_the_thrust_agree(iss):
-    p = build.air_system_params(iss)
+    p = params.air_system_params(iss)
     areas = p.nozzle_area * 0.6
     op = air.operating_point(areas, RHO, p)
     t = air.momentum_thrust(op.nozzle_flow, areas, RHO, p.jet_contraction, p.thrust_factor)
@@ -197,7 +198,7 @@ def test_momentum_and_pressure_forms_of_the_thrust_agree(iss):
 def test_opening_a_nozzle_never_raises_another_nozzles_thrust(dice, iss, rng):
     # on the falling branch of the fan curve the pressure falls when any nozzle opens
     for s in (dice, iss):
-        p = build.air_system_params(s)
+        p = params.air_system_params(s)
         for _ in range(15):
             areas = _random_areas(p, rng, 1)[0]
             j = rng.integers(areas.size)
@@ -231,7 +232,7 @@ def test_one_nozzle_opening_lowers_the_rest_on_a_cluster_network(rng):
 
 
 def test_every_valve_closed_gives_zero_thrust_on_a_single_nozzle_flyer(iss):
-    p = build.air_system_params(iss)
+    p = params.air_system_params(iss)
     x = np.full(12, p.travel)
     assert np.all(air.nozzle_areas(x, p) == 0.0)
     op = air.operating_point(air.nozzle_areas(x, p), RHO, p)
@@ -244,7 +245,7 @@ def test_every_valve_closed_gives_zero_thrust_on_a_single_nozzle_flyer(iss):
 def test_density_scaling_at_fixed_speed_equals_the_table_model(dice):
     # quadratic losses and a fixed fan speed: the flow is unchanged, thrust and pressure go as rho
     # (today's table scaling rho / rho_ref); a laminar loss breaks it.
-    p = build.air_system_params(dice)
+    p = params.air_system_params(dice)
     p = p._replace(motor_on=np.zeros(1, bool))
     x = np.array([0.0, 0.01, 0.025, 0.03, 0.045, 0.05])
     ref = air.operating_point(air.nozzle_areas(x, p), RHO, p)
@@ -261,7 +262,7 @@ def test_density_scaling_at_fixed_speed_equals_the_table_model(dice):
 
 def test_motor_curve_gives_back_thrust_at_10_2_psi(dice):
     # the motor speeds up as the thinner air unloads it: thrust falls less than rho
-    p = build.air_system_params(dice)
+    p = params.air_system_params(dice)
     x = np.array([0.0, 0.025, 0.025, 0.025, 0.025, 0.025])
     rho_eva = RHO * 10.2 / 14.7
     f_ref = air.thruster_forces(x, RHO, p)[0]
@@ -274,7 +275,7 @@ def test_motor_curve_gives_back_thrust_at_10_2_psi(dice):
 def test_filling_time_constant_matches_the_plenum_ode(dice, iss):
     # tau = C / (d(Q_out - Q_in)/dp0), here by central differences on the plenum pressure
     for s, vol in ((dice, 0.008), (iss, 0.002)):
-        p = build.air_system_params(s)
+        p = params.air_system_params(s)
         p = p._replace(motor_on=np.zeros(p.n_parallel.size, bool))
         areas = p.nozzle_area * 0.5
         op = air.operating_point(areas, RHO, p)
@@ -299,13 +300,13 @@ def test_filling_time_constant_matches_the_plenum_ode(dice, iss):
 # --------------------------------------------------------------------------- valve laws
 def test_valve_laws_open_and_close(dice, iss):
     for s in (dice, iss):
-        p = build.air_system_params(s)
+        p = params.air_system_params(s)
         x = np.linspace(0, p.travel, 301)
         a = air.open_fraction(x, p)
         assert a[0] == pytest.approx(1.0, abs=1e-15) and a[-1] == pytest.approx(0.0, abs=1e-15)
         assert np.all(np.diff(a) <= 0)
     # Astrobee's flap area: (h - L cos(theta_min + theta)) 2 w, within its rounding (5e-5)
-    p = build.air_system_params(iss)
+    p = params.air_system_params(iss)
     f = air.ASTROBEE_FLAP
     theta = np.linspace(0, p.valve_params[3], 50)
     w = air.ASTROBEE_NOZZLE_WIDTHS_M[0]
@@ -318,7 +319,7 @@ def test_valve_laws_open_and_close(dice, iss):
 
 def test_t_nozzle_open_area_is_not_constant(dice):
     # Table D.10: 1.9 g at either end, 2 x 0.6 g at neutral -- the wedge blocks more at neutral
-    p = build.air_system_params(dice)
+    p = params.air_system_params(dice)
     ends = air.nozzle_areas(np.zeros(6), p)[:2].sum()
     neutral = air.nozzle_areas(np.full(6, 0.025), p)[:2].sum()
     assert neutral < 0.7 * ends
@@ -384,7 +385,7 @@ def test_motor_line_passes_through_the_lab_point(calibration):
 def test_astrobee_plenum_pressure_against_its_own_aerodynamics(iss):
     # Astrobee's model: A = leak + sum Cd A_i; Cdp solves CQ = A sqrt(2 Cp(CQ)) / (D h);
     # dp = rho w^2 D^2 Cp; thrust 2 dp Cd^2 A_i 1.25. Written here from those equations.
-    p = build.air_system_params(iss)
+    p = params.air_system_params(iss)
     d, h, w = air.ASTROBEE_IMPELLER_DIAMETER_M, air.ASTROBEE_IMPELLER_HEIGHT_M, 2800 * air.RPM
     cp = np.polynomial.Polynomial(air.ASTROBEE_CP_COEFFICIENTS)
     x = np.full(12, p.travel)
@@ -423,7 +424,7 @@ def test_astrobee_area_table(area_m2, cdp):
 
 def _axis_maxima(s):
     """Largest force along +-x, +-y, +-z: every nozzle pushing that way fully open, others shut."""
-    p = build.air_system_params(s)
+    p = params.air_system_params(s)
     dirs = np.array([u.direction_D for u in s.thrusters.units])
     out = {}
     for k, axis in enumerate("xyz"):
@@ -549,7 +550,7 @@ def _compare(p, areas, rho):
 
 
 def test_kernel_matches_numpy(dice, iss, rng):
-    systems = [build.air_system_params(dice), build.air_system_params(iss)]
+    systems = [params.air_system_params(dice), params.air_system_params(iss)]
     p = systems[0]
     systems.append(p._replace(motor_on=np.zeros(1, bool), internal_linear=np.array([250.0])))
     systems.append(systems[1]._replace(motor_on=np.zeros(2, bool), speed=np.full(2, 200.0)))
@@ -574,7 +575,7 @@ def test_kernel_matches_numpy(dice, iss, rng):
 
 def test_unit_forces_kernel_matches_numpy(dice, iss, rng):
     for s in (dice, iss):
-        p = build.air_system_params(s)
+        p = params.air_system_params(s)
         m = p.single.size
         nm, nc = p.n_parallel.size, p.cluster_duct_k.size
         for _ in range(10):
@@ -607,7 +608,7 @@ def test_kernel_on_a_fan_with_a_stall_hump():
 # --------------------------------------------------------------------------- shapes
 @pytest.mark.parametrize("shape", [(), (7,), (3, 4)])
 def test_batch_shapes(dice, shape):
-    p = build.air_system_params(dice)
+    p = params.air_system_params(dice)
     x = np.broadcast_to(np.array([0.0, 0.01, 0.02, 0.03, 0.04, 0.05]), shape + (6,))
     areas = air.nozzle_areas(x, p)
     assert areas.shape == shape + (12,)
@@ -630,7 +631,7 @@ def test_batch_shapes(dice, shape):
 # --------------------------------------------------------------------------- scenario, builder
 def test_builder_maps_imbalance_onto_discharge_coefficients(dice):
     s = dice.with_overrides({"thrusters.plenum_imbalance": True})
-    p0, p1 = build.air_system_params(dice), build.air_system_params(s)
+    p0, p1 = params.air_system_params(dice), params.air_system_params(s)
     r = np.asarray(s.thrusters.plenum_readings_g)
     assert_allclose(p1.nozzle_cd / p0.nozzle_cd, np.sqrt(r / r.mean()), rtol=1e-14)
     # at one pressure the thrusts stand as the readings, as the table model's gains
@@ -639,12 +640,12 @@ def test_builder_maps_imbalance_onto_discharge_coefficients(dice):
 
 
 def test_builder_single_nozzles_and_modules(iss):
-    p = build.air_system_params(iss)
+    p = params.air_system_params(iss)
     assert p.nozzle_cd.size == 24 and np.all(p.nozzle_area[1::2] == 0)
     assert list(p.cluster_module) == [0, 1]
     assert list(p.nozzle_cluster[::2]) == [0] * 6 + [1] * 6
     assert_allclose(p.leak_area, air.ASTROBEE_LEAK_AREA_M2)
-    assert p.travel == pytest.approx(iss.thrusters.force_curve.curve().travel, rel=1e-4)
+    assert p.travel == pytest.approx(iss.thrusters.force_curve.travel_m, rel=1e-4)
 
 
 def test_air_system_sections_round_trip_through_toml(dice, iss):
@@ -658,7 +659,7 @@ def test_air_system_sections_round_trip_through_toml(dice, iss):
 
 def test_builder_needs_an_air_system():
     with pytest.raises(ScenarioError, match="thrusters.air_system"):
-        build.air_system_params(middeck.preset("dice-shuttle-1997"))
+        params.air_system_params(middeck.preset("dice-shuttle-1997"))
 
 
 @pytest.mark.parametrize(

@@ -13,11 +13,12 @@ from numpy.testing import assert_allclose
 from scipy.optimize import brentq
 
 import middeck
+from middeck import params
 from middeck.cli import main
 from middeck.core import air_system as air
 from middeck.core.allocation import authority_along, runaway_force
 from middeck.engine import closed_loop as cl
-from middeck.scenario import ScenarioError, build
+from middeck.scenario import ScenarioError
 from middeck.sim import requirements as rq
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
@@ -43,7 +44,7 @@ def fixed_speed(plenum):
 
 
 def _params(path):
-    return build.air_system_params(middeck.load_scenario(path))
+    return params.air_system_params(middeck.load_scenario(path))
 
 
 def _least_open_bounds(p, rho):
@@ -164,7 +165,7 @@ def test_a_failed_valve_stays_stuck_and_its_force_acts(plenum):
             "thrusters.noise.enabled": False,
         }
     )
-    lim = build.plenum_limits(s)
+    lim = params.plenum_limits(s)
     assert lim["fixed"][0] == 0.0 and np.isnan(lim["fixed"][1:]).all()
     assert lim["lo"][0] == 0.0 and lim["hi"][0] == 0.0 and lim["stuck"][0] > 0.0
     r = rq.runaway(s)
@@ -185,15 +186,15 @@ def test_at_fixed_fan_speed_the_plenum_scales_with_density_exactly_like_the_tabl
         s10 = s.with_overrides({"cabin.pressure_psi": 10.2})
         ratio = s10.cabin.density / s.cabin.density
         assert ratio == pytest.approx(10.2 / 14.7, rel=1e-12)
-        assert_allclose(build.thruster_bounds(s10)[1] / build.thruster_bounds(s)[1], ratio, 1e-12)
-        assert_allclose(build.axis_authority(s10) / build.axis_authority(s), ratio, rtol=1e-9)
+        assert_allclose(params.thruster_bounds(s10)[1] / params.thruster_bounds(s)[1], ratio, 1e-12)
+        assert_allclose(params.axis_authority(s10) / params.axis_authority(s), ratio, rtol=1e-9)
         f10, f = rq.runaway(s10)["max_net_force_N"], rq.runaway(s)["max_net_force_N"]
         assert f10 / f == pytest.approx(ratio, rel=1e-12)
     # the motor line breaks it: the fans unload in the thinner air and speed up (measured 0.774
     # of the 14.7 psi thrust instead of 0.694, docs/air_system.md)
     s = middeck.load_scenario(DICE_AIR).with_overrides({"thrusters.model": "plenum"})
     s10 = s.with_overrides({"cabin.pressure_psi": 10.2})
-    gain = build.thruster_bounds(s10)[1] / build.thruster_bounds(s)[1]
+    gain = params.thruster_bounds(s10)[1] / params.thruster_bounds(s)[1]
     assert np.all(gain > ratio * 1.05)
 
 
@@ -202,9 +203,9 @@ def test_coupled_authority_lies_between_its_linear_bounds_and_is_attained(plenum
     # a single plenum: at any valve set every pressure lies between that of the floor state
     # (every valve most open) and that of every valve least open, and a thruster's range scales
     # with its pressure. So per axis LP(guaranteed box) <= coupled <= LP(least-open box)
-    lim = build.plenum_limits(plenum)
+    lim = params.plenum_limits(plenum)
     p, rho = lim["params"], lim["rho"]
-    _, _, _, b = build.thruster_geometry(plenum)
+    _, _, _, b = params.thruster_geometry(plenum)
     dirs = np.vstack([np.eye(6), -np.eye(6)])
     s, x, ok = air.coupled_authority(p, rho, b, dirs)
     assert ok.all()
@@ -220,7 +221,7 @@ def test_coupled_authority_lies_between_its_linear_bounds_and_is_attained(plenum
     s_u = np.array([authority_along(b, hi_u, lo_u, d)[0] for d in dirs])
     assert np.all(s < 0.99 * s_u)
     # and what the scenario reports is the per-axis minimum over both signs
-    assert_allclose(build.axis_authority(plenum), np.minimum(s[:6], s[6:]), rtol=1e-12)
+    assert_allclose(params.axis_authority(plenum), np.minimum(s[:6], s[6:]), rtol=1e-12)
 
 
 def test_coupled_authority_closed_form_two_opposed_single_nozzles():
@@ -285,9 +286,9 @@ def test_coupled_authority_without_convergence_gives_valves_that_give_it_or_says
     # the reported wrench, as a converged row does. With no iteration at all no valve set is
     # known: the value is the box's and every row says so (attained False, NaN valves)
     # instead of reporting the neutral valves, which give nothing along any axis.
-    lim = build.plenum_limits(plenum)
+    lim = params.plenum_limits(plenum)
     p, rho = lim["params"], lim["rho"]
-    _, _, _, b = build.thruster_geometry(plenum)
+    _, _, _, b = params.thruster_geometry(plenum)
     dirs = np.vstack([np.eye(6), -np.eye(6)])
     box = np.array([authority_along(b, lim["hi"], lim["lo"], d)[0] for d in dirs])
     for maxiter in (0, 1):
@@ -314,12 +315,13 @@ def test_coupled_authority_without_convergence_gives_valves_that_give_it_or_says
 
     stopped = functools.partial(air.coupled_authority, **stop)
     monkeypatch.setattr(air, "coupled_authority", stopped)
-    monkeypatch.setattr(build, "_AUTHORITY_CACHE", {})
-    assert_allclose(build.axis_authority(plenum), np.minimum(box[:6], box[6:]), rtol=1e-12)
+    params.clear()  # the memo forgets the authority, which the stopped solver recomputes
+    assert_allclose(params.axis_authority(plenum), np.minimum(box[:6], box[6:]), rtol=1e-12)
     assert rq.air_system(plenum)["authority_attained"] == [False] * 6
     part = air_system_part(plenum, {}, lambda fig: "")
     assert part["not_attained"][0] == "force x" and len(part["not_attained"]) == 6
     monkeypatch.undo()
+    params.clear()
     assert rq.air_system(plenum)["authority_attained"] == [True] * 6
 
 
@@ -329,9 +331,9 @@ def test_runaway_over_valve_corners_brute_force_and_bracket(plenum):
     # enumeration equals a numpy brute force over the 2^6 corners; on a single plenum each
     # corner's forces are the zonotope vertex's scaled by p_corner / p_floor, so the runaway lies
     # between the zonotope of the guaranteed box and that of the least-open box
-    lim = build.plenum_limits(plenum)
+    lim = params.plenum_limits(plenum)
     p, rho = lim["params"], lim["rho"]
-    _, dirs, _, _ = build.thruster_geometry(plenum)
+    _, dirs, _, _ = params.thruster_geometry(plenum)
     f, x = air.runaway_corner(p, rho, dirs)
     corners = np.array(list(itertools.product([0.0, p.travel], repeat=p.single.size)))
     forces = air.thruster_forces(corners, rho, p)
@@ -351,7 +353,7 @@ def test_runaway_over_valve_corners_brute_force_and_bracket(plenum):
 
 # --------------------------------------------------------------------------- cooling flow
 def test_cooling_floor_is_the_least_flow_over_the_valves(plenum, rng):
-    lim = build.plenum_limits(plenum)
+    lim = params.plenum_limits(plenum)
     p, rho = lim["params"], lim["rho"]
     q_min = float(np.min(lim["cooling"].flow))
     xs = np.vstack([rng.uniform(0.0, p.travel, (64, 6)), air.valve_corners(p)])
@@ -452,7 +454,7 @@ def test_plenum_model_refuses_more_working_thrusters_than_its_corner_enumeration
     assert main(["check", str(path), *PLENUM, "--set", one_failed]) == 0
     capsys.readouterr()
     # the core refuses the enumeration itself too, naming the limit
-    p = build.air_system_params(middeck.load_scenario(path))
+    p = params.air_system_params(middeck.load_scenario(path))
     with pytest.raises(ValueError, match="limited to 16"):
         air.valve_corners(p)
 

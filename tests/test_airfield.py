@@ -853,13 +853,14 @@ def test_scenario_air_field_section(capsys):
 
 def test_builder_reads_the_run_window_and_places_the_field(tmp_path):
     import middeck
+    from middeck import params
     from middeck.core.rotations import dcm_from_euler321
-    from middeck.scenario import ScenarioError, build
+    from middeck.scenario import ScenarioError
 
     mod = _example(tmp_path, "--out", str(tmp_path / "iss.nc"), "--spacing", "0.1", "--steps", "7")
     base = middeck.preset("iss-freeflyer")
-    assert build.air_field_supersedes(base) == ()
-    assert build.air_field_params(base).shell_D.shape == (0, 3)
+    assert params.air_field_supersedes(base) == ()
+    assert params.air_field_params(base).shell_D.shape == (0, 3)
     s = base.with_overrides(
         {
             "disturbances.air_field.enabled": True,
@@ -869,8 +870,8 @@ def test_builder_reads_the_run_window_and_places_the_field(tmp_path):
             "survey.duration_s": 30.0,
         }
     )
-    assert build.air_field_supersedes(s) == ("air_jets", "cabin_drag")
-    p = build.air_field_params(s)
+    assert params.air_field_supersedes(s) == ("air_jets", "cabin_drag")
+    p = params.air_field_params(s)
     # times 0, 20, ..., 120 s: the run sees 25 .. 55 s, steps 1 .. 3; the box +-3.5 x 0.8 m
     # grown by the shell's reach (0.153 m) needs x -3.7 .. 3.7 of -4.25 .. 4.25 (76 of 86
     # nodes) and all 22 nodes across
@@ -890,8 +891,8 @@ def test_builder_reads_the_run_window_and_places_the_field(tmp_path):
             "disturbances.air_field.scale": 2.0,
         }
     )
-    p2 = build.air_field_params(s2)
-    assert build.air_field_supersedes(s2) == ("cabin_drag",)
+    p2 = params.air_field_params(s2)
+    assert params.air_field_supersedes(s2) == ("cabin_drag",)
     dcm_GC = dcm_from_euler321(np.pi / 2, 0.0, 0.0)
     pts2 = np.array([[0.1, 0.5, 0.0], [0.9, -0.7, 0.2]])
     g = (pts2 - [0.2, 0.0, 0.0]) @ dcm_GC.T
@@ -903,4 +904,4 @@ def test_builder_reads_the_run_window_and_places_the_field(tmp_path):
     assert_allclose(u, s.cabin.ventilation_C_m_s, rtol=0, atol=0)
     bad = s.with_overrides({"disturbances.air_field.file": str(tmp_path / "missing.nc")})
     with pytest.raises(ScenarioError, match="disturbances.air_field.file: .*no such file"):
-        build.air_field_params(bad)
+        params.air_field_params(bad)

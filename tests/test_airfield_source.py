@@ -21,14 +21,13 @@ from scipy.integrate import solve_ivp
 from scipy.spatial.transform import Rotation
 
 import middeck
-from middeck import cli
+from middeck import cli, params
 from middeck.airflow import field_attrs, write_field
 from middeck.core import sources as src
 from middeck.core.airfield import SHELL_RADIUS_FACTOR, air_field_wrench_C, air_velocity_C
 from middeck.core.sources import N_SOURCES
 from middeck.engine.flyer import FAULT_LEFT_FIELD, flyer_rhs, jets_at
 from middeck.engine.host import propagate_host
-from middeck.scenario import build
 from middeck.sim.batch import RECORDABLE, STATUS
 from middeck.sim.run import summary_of
 from middeck.sim.summary import peak_table, survey_peaks
@@ -92,8 +91,8 @@ def test_the_registry_lists_the_air_field_everywhere(iss_field):
     assert_allclose(ds.force_total.values, parts, rtol=1e-12, atol=1e-18)
     # all off reaches the field too: the thesis cases' "all off" switches it off
     quiet = sc.with_overrides(OFF)
-    assert build.enabled_sources(quiet).sum() == 0
-    assert build.flyer_params(quiet).air_field.shell_D.shape == (0, 3)  # inert, nothing read
+    assert params.enabled_sources(quiet).sum() == 0
+    assert params.flyer_params(quiet).air_field.shell_D.shape == (0, 3)  # inert, nothing read
 
 
 # --------------------------------------------------------------------------- kernel vs numpy
@@ -120,8 +119,8 @@ def test_flyer_kernel_air_field_matches_numpy(iss_field, rng, overrides):
             **overrides,
         },
     )
-    hs, _ = propagate_host(build.host_config(s), 20, 1.0)
-    p = build.flyer_params(s)
+    hs, _ = propagate_host(params.host_config(s), 20, 1.0)
+    p = params.flyer_params(s)
     j = 17
     t = 0.5 * j + 151.3  # beyond the 120 s span: held, or looped
     r = tuple(rng.uniform(-0.5, 0.5, 3))
@@ -141,7 +140,7 @@ def test_flyer_kernel_air_field_matches_numpy(iss_field, rng, overrides):
     tau_D = m_CD.T @ tau_C
     assert_allclose(st[i], tau_D, rtol=1e-12, atol=1e-12 * np.linalg.norm(tau_D))
     assert_allclose(dv, f / p.mass, rtol=1e-12, atol=1e-12 * np.linalg.norm(f) / p.mass)
-    assert_allclose(dw, p.inv_inertia @ tau_D, rtol=1e-12, atol=1e-12 * np.linalg.norm(dw))
+    assert_allclose(dw, p.inv_inertia_D @ tau_D, rtol=1e-12, atol=1e-12 * np.linalg.norm(dw))
     # a different stage time gives a different force (the field breathes): t reaches the kernel
     sf2 = np.zeros((N_SOURCES, 3))
     flyer_rhs(r, v, q, w, j, hs, p, zero, zero, fj, tj, sf, st, 40.0)
@@ -205,7 +204,7 @@ def test_closed_loop_holds_station_in_the_example_field(iss_field):
     assert sm["rms_position_error_m"] < s.requirements.hold_rms_error_m
     assert sm["max_position_error_m"] < 5e-3  # [m]
     assert np.all(ds.force_air_jets.values == 0.0) and np.all(ds.force_cabin_drag.values == 0.0)
-    p = build.air_field_params(s, 150.0)
+    p = params.air_field_params(s, 150.0)
     dcm_CD = Rotation.from_rotvec(ds.attitude.values).as_matrix()
     dcm_DC = dcm_CD.swapaxes(-1, -2)
     f, tau_C, n_out = air_field_wrench_C(
@@ -327,21 +326,21 @@ def test_stop_mode_stops_the_run_with_its_fault(tmp_path, capsys):
 # --------------------------------------------------------------------------- replace and add
 def test_replace_and_add_switch_the_right_sources(iss_field):
     base = middeck.preset("iss-freeflyer")
-    on = {n: bool(x) for n, x in zip(src.NAMES, build.enabled_sources(base), strict=True)}
+    on = {n: bool(x) for n, x in zip(src.NAMES, params.enabled_sources(base), strict=True)}
     assert on["air_jets"] and on["cabin_drag"] and not on["air_field"]
-    assert build.air_field_supersedes(base) == ()
+    assert params.air_field_supersedes(base) == ()
     home = {"survey.trajectory": "home", "survey.duration_s": 10.0}
     results = {}
     for mode, gone in (("replace", {"air_jets", "cabin_drag"}), ("add", {"cabin_drag"})):
         s = _field_on(iss_field, {AF + "combine": mode, **home})
-        assert set(build.air_field_supersedes(s)) == gone
-        mask = dict(zip(src.NAMES, build.enabled_sources(s), strict=True))
+        assert set(params.air_field_supersedes(s)) == gone
+        mask = dict(zip(src.NAMES, params.enabled_sources(s), strict=True))
         assert {n for n, x in mask.items() if x == 0.0} == gone
         assert all(mask[n] == 1.0 for n in src.NAMES if n not in gone)  # the rest as toggled
-        p = build.flyer_params(s)
+        p = params.flyer_params(s)
         vent = np.asarray(s.cabin.ventilation_C_m_s)
         assert_allclose(p.air_field.v_base_C, vent if mode == "add" else 0.0)
-        assert p.jet_origin.shape[0] == (0 if mode == "replace" else 2)  # replaced jets: not run
+        assert p.jet_origin_C.shape[0] == (0 if mode == "replace" else 2)  # replaced jets: not run
         jets, _ = jets_at((1.55, 0.02, 0.0), (0.0, 0.0, 0.0, 1.0), p)  # 0.95 m under a diffuser
         assert (np.linalg.norm(jets) == 0.0) if mode == "replace" else (jets[2] > 1e-4)
         ds = middeck.survey(s)
@@ -349,7 +348,7 @@ def test_replace_and_add_switch_the_right_sources(iss_field):
         results[mode] = ds.force_air_field.values
     # add mode: the field's wind plus the ventilation, at home and at rest
     s = _field_on(iss_field, {AF + "combine": "add", **home})
-    p = build.flyer_params(s).air_field
+    p = params.flyer_params(s).air_field
     f, _, _ = air_field_wrench_C(np.zeros(3), np.zeros(3), np.eye(3), np.zeros(3), 0.0, p)
     assert_allclose(results["add"][0], f, rtol=1e-12)
     assert np.linalg.norm(results["add"][0] - results["replace"][0]) > 0.1 * np.linalg.norm(f)

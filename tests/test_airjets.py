@@ -257,14 +257,14 @@ def test_intercept_table_is_built_once_and_read_only():
 def test_fast_jet_kernel_within_the_stated_bound_of_numpy(dice, rng):
     # The engine's fast jets against the numpy jet model (scipy ncx2) for DICE near home with
     # all 15 fans: every jet within 1e-9 of its flux, so the sum within 1e-9 of the total flux.
+    from middeck import params
     from middeck.core.rotations import dcm_from_quat
     from middeck.engine.flyer import jets_at
-    from middeck.scenario import build
 
     s = dice.with_overrides({"freeflyer.cm_offset_D_m": [0.01, -0.02, 0.005]})
-    p = build.flyer_params(s)
+    p = params.flyer_params(s)
     assert p.jet_fast
-    jets = aj.Jets(p.jet_origin, p.jet_axis, p.jet_core / p.jet_a, np.full(len(p.jet_a), 2.0))
+    jets = aj.Jets(p.jet_origin_C, p.jet_axis_C, p.jet_core / p.jet_a, np.full(len(p.jet_a), 2.0))
     total = float(np.sum(p.jet_flux))
     for _ in range(50):
         r = rng.normal(size=3) * 0.1
@@ -273,6 +273,6 @@ def test_fast_jet_kernel_within_the_stated_bound_of_numpy(dice, rng):
         f, t = jets_at(tuple(r), tuple(q), p)
         center = r - dcm_from_quat(q).T @ p.cm_offset_D
         f_ref, t_ref = aj.jet_wrench_C(center, r, jets, p.air_density, p.radius, p.jet_a[0])
-        reach = np.max(np.linalg.norm(p.jet_origin - center, axis=-1)) + p.radius  # [m]
+        reach = np.max(np.linalg.norm(p.jet_origin_C - center, axis=-1)) + p.radius  # [m]
         assert np.all(np.abs(np.array(f) - f_ref) <= aj.INTERCEPT_TABLE_ERROR * total)
         assert np.all(np.abs(np.array(t) - t_ref) <= 2 * aj.INTERCEPT_TABLE_ERROR * total * reach)

@@ -95,15 +95,15 @@ def test_nrlmsis_grid_interpolation_is_within_msis_noise_and_chunk_free():
     # The 10 s grid with 4-point Lagrange interpolation in log density against NRLMSIS at every
     # half-step: within NRLMSIS's own step-to-step numerical noise (about 4e-5 relative, from
     # its single-precision internals), and exact on the grid points.
+    from middeck import params
     from middeck.engine.host import environment, propagate_host
-    from middeck.scenario import build
 
     s = middeck.preset("iss-freeflyer")
     t = np.arange(0, 8401) * 0.05
     full = environment(
-        build.host_config(s.with_overrides({"disturbances.atmosphere.nrlmsis_sample_s": 0.0})), t
+        params.host_config(s.with_overrides({"disturbances.atmosphere.nrlmsis_sample_s": 0.0})), t
     )[0]
-    cfg = build.host_config(s)
+    cfg = params.host_config(s)
     grid = environment(cfg, t)[0]
     assert np.max(np.abs(grid / full - 1.0)) < 1e-4
     on_grid = t % 10.0 == 0.0

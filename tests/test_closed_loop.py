@@ -5,10 +5,10 @@ import pytest
 from numpy.testing import assert_allclose
 
 import middeck
+from middeck import params
 from middeck.core.sources import all_off
 from middeck.engine.flyer import allocate_records, drift_kernel
 from middeck.engine.host import propagate_host
-from middeck.scenario import build
 from middeck.sim.run import bang_bang_time, simulate, summary_of, without_pid
 from middeck.sim.survey import SimulationFault
 
@@ -147,8 +147,8 @@ def test_flyer_torque_free_precession_conserves_momentum_and_energy(dice):
             "orbit.mean_motion_rad_s": 1e-9,
         }
     )
-    hs, _ = propagate_host(build.host_config(s), 2000, 0.05)
-    p = build.flyer_params(s)
+    hs, _ = propagate_host(params.host_config(s), 2000, 0.05)
+    p = params.flyer_params(s)
     state = np.zeros(13)
     state[9] = 1.0
     state[10:13] = [0.3, 0.05, -0.02]  # spin about a non-principal axis
@@ -158,7 +158,7 @@ def test_flyer_torque_free_precession_conserves_momentum_and_energy(dice):
     from middeck.core.rotations import dcm_from_quat
 
     w = rec.omega_DC_D
-    i = p.inertia
+    i = p.inertia_D
     h_C = np.einsum("tji,tj->ti", dcm_from_quat(rec.quat_DC), w @ i)  # dcm_CD @ (I w)
     energy = 0.5 * np.einsum("ti,ij,tj->t", w, i, w)
     assert_allclose(h_C, np.broadcast_to(h_C[0], h_C.shape), atol=1e-9 * np.abs(h_C[0]).max())

@@ -8,7 +8,6 @@ parameters layer was drawn. A change of structure must leave every value as it w
 import json
 
 import pytest
-
 from digests import DATA, compute
 
 

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
+from middeck import params
 from middeck.core import host as hm
 from middeck.core import orbit as orb
 from middeck.core.rotations import R1, R2, R3, dcm_from_euler321, dcm_from_quat, matvec
 from middeck.engine.host import propagate_host
-from middeck.scenario import build
 
 INERTIA = np.diag([1206677.0, 9450050.0, 9829679.0])
 
@@ -146,7 +146,7 @@ def _torque_free_host(dice, w0, steps=4000, dt=0.5):
     s = dice.with_overrides(
         {f"disturbances.{k}.enabled": False for k in ("drag", "srp", "gravity_gradient")}
     )
-    cfg = build.host_config(s)
+    cfg = params.host_config(s)
     q0 = np.array([0.0, 0.0, 0.0, 1.0])
     hs, _ = propagate_host(cfg, steps, dt, state=np.concatenate([q0, w0]))
     return cfg, hs
@@ -183,7 +183,7 @@ def test_host_rk4_converges_at_fourth_order(dice):
 
 def test_host_kernel_matches_numpy_models(dice):
     # The compiled host kernel against the numpy reference models, at 1e-12.
-    cfg = build.host_config(dice)
+    cfg = params.host_config(dice)
     hs, _ = propagate_host(cfg, 50, 1.0)
     dcm_BO = hs.dcm_BO
     from middeck.engine.host import environment
@@ -219,7 +219,7 @@ def test_host_kernel_matches_numpy_models(dice):
 
 def test_ideal_hold_keeps_the_nominal_attitude(dice):
     s = dice.with_overrides({"host.rotation": "ideal_hold"})
-    hs, _ = propagate_host(build.host_config(s), 420, 1.0)
+    hs, _ = propagate_host(params.host_config(s), 420, 1.0)
     assert_allclose(hs.dcm_BO, np.broadcast_to(hm.dcm_BO_lvlh(1, 4), hs.dcm_BO.shape), atol=1e-12)
     assert np.all(hs.alpha_drag == 0) and np.any(hs.torque_drag != 0)
 
@@ -232,7 +232,7 @@ def test_inertial_hold_turns_at_minus_n_relative_to_O(dice):
             "host.attitude.euler321_deg": [10.0, 20.0, 30.0],
         }
     )
-    cfg = build.host_config(s)
+    cfg = params.host_config(s)
     hs, _ = propagate_host(cfg, 100, 1.0)
     t = np.arange(201) * 0.5
     expected = cfg.dcm_BO0 @ np.swapaxes(orb.dcm_OI(t, cfg.mean_motion), -1, -2)

@@ -7,18 +7,18 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
+from middeck import params
 from middeck.core import host as hm
 from middeck.core.constants import MU_EARTH
 from middeck.core.rotations import dcm_from_quat
 from middeck.engine.inertial_host import initial_inertial_state, propagate_inertial_host
-from middeck.scenario import build
 
 ATM = (2.5e-10, 200e3, 40e3)  # rho0 [kg/m^3], h0 [m], H [m]
 
 
 @pytest.fixture(scope="module")
 def config(dice):
-    return build.host_config(dice)
+    return params.host_config(dice)
 
 
 def _energy(s):

@@ -11,10 +11,9 @@ from numpy.testing import assert_allclose
 from scipy.spatial.transform import Rotation
 
 import middeck
-from middeck import cli
+from middeck import cli, params
 from middeck.core import allocation as al
 from middeck.core.sources import all_off
-from middeck.scenario import build
 from middeck.sim.run import simulate, summary_of
 
 OFF = all_off()
@@ -33,8 +32,8 @@ def _only(s, *sources, **extra):
 
 
 def _map(s):
-    lo, hi = build.thruster_bounds(s)
-    return build.allocation_map(s), lo, hi
+    lo, hi = params.thruster_bounds(s)
+    return params.allocation_map(s), lo, hi
 
 
 # --------------------------------------------------------------------------- the preset
@@ -65,13 +64,13 @@ def test_nozzle_limits_give_back_the_published_axis_maxima(iss):
 def test_runaway_force_closed_form(iss):
     # Single nozzles all stuck open in the worst set push along +-x, +-y and +-z at once at the
     # axis maxima: |F| = sqrt(0.849^2 + 0.406^2 + 0.486^2).
-    _, dirs, _, _ = build.thruster_geometry(iss)
-    lo, hi = build.thruster_bounds(iss)
+    _, dirs, _, _ = params.thruster_geometry(iss)
+    lo, hi = params.thruster_bounds(iss)
     assert al.runaway_force(dirs, hi, lo) == pytest.approx(np.linalg.norm(AXIS_MAX_N), rel=1e-9)
 
 
 def test_single_nozzle_inverse_curve_round_trips(iss):
-    curve = iss.thrusters.force_curve.curve()
+    curve = params.force_curve(iss.thrusters.force_curve)
     inv = curve.inverse_single()
     f = np.linspace(0.0, curve.single_full_on, 41)
     assert_allclose(curve.pchip(inv(f)), f, rtol=0, atol=1e-6 * curve.single_full_on)
@@ -177,7 +176,7 @@ def test_step_with_a_failed_nozzle_settles(iss):
     s = iss.with_overrides({"thrusters.failed": ["PM1-1"]})
     sm = summary_of(simulate(s, step={"x": -0.5}))
     assert sm["status"] == "ok"
-    auth = build.axis_authority(s)
+    auth = params.axis_authority(s)
     bang = 2.0 * np.sqrt(0.5 / (auth[0] / s.freeflyer.mass_kg))
     assert sm["settling_time_s"] is not None
     assert sm["settling_time_s"] < max(3.0 * bang, 30.0)  # [s]
@@ -232,7 +231,7 @@ def test_iss_gravity_gradient_magnitude(iss):
     ds = middeck.survey(s)
     dcm_OB = _dcm_OB(s)
     c_B = dcm_OB.T @ np.array([0.0, 0.0, 1.0])
-    n = build.mean_motion(s)
+    n = params.mean_motion(s)
     inertia = s.host.inertia_matrix
     torque = 3 * n**2 * np.cross(c_B, inertia @ c_B)
     omega = dcm_OB.T @ np.array([0.0, -n, 0.0])
@@ -253,7 +252,7 @@ def test_gravity_gradient_small_pitch_closed_form(iss):
     from middeck.core.host import dcm_BO_euler, gravity_gradient_torque_B
 
     theta = np.radians(-3.0)
-    n = build.mean_motion(iss)
+    n = params.mean_motion(iss)
     inertia = np.diag(np.linalg.eigvalsh(iss.host.inertia_matrix))
     c_B = dcm_BO_euler([0.0, theta, 0.0]) @ np.array([0.0, 0.0, 1.0])
     t = gravity_gradient_torque_B(n, c_B, inertia)

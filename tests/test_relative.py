@@ -6,6 +6,7 @@ from numpy.testing import assert_allclose
 from scipy.integrate import cumulative_simpson, solve_ivp
 
 import middeck
+from middeck import params
 from middeck.core import airjets as aj
 from middeck.core import relative as rel
 from middeck.core import sources as src
@@ -14,7 +15,6 @@ from middeck.core.rotations import dcm_from_quat
 from middeck.core.sources import N_SOURCES
 from middeck.engine.flyer import flyer_rhs, jets_at
 from middeck.engine.host import propagate_host
-from middeck.scenario import build
 
 OFF = src.all_off()
 
@@ -50,8 +50,8 @@ def test_orbital_offset_matches_clohessy_wiltshire(dice):
         survey__duration_s=1200.0,
     )
     ds = middeck.survey(s)
-    cfg = build.host_config(s)
-    p = build.flyer_params(s)
+    cfg = params.host_config(s)
+    p = params.flyer_params(s)
     dcm_HB = rel.DCM_HILL_O @ cfg.dcm_BO0.T
     state0 = np.concatenate([dcm_HB @ p.r_home_B, np.zeros(3)])
     hill = rel.cw_propagate(ds.time.values, state0, cfg.mean_motion)
@@ -130,8 +130,8 @@ def test_flyer_kernel_matches_numpy_models(dice, rng):
             "disturbances.air_jets.accuracy": "exact",  # the ring quadrature, to 1e-12
         }
     )
-    hs, _ = propagate_host(build.host_config(s), 20, 1.0)
-    p = build.flyer_params(s)
+    hs, _ = propagate_host(params.host_config(s), 20, 1.0)
+    p = params.flyer_params(s)
     j = 17
     r = tuple(rng.normal(size=3) * 0.05)
     v = tuple(rng.normal(size=3) * 0.01)
@@ -162,7 +162,7 @@ def test_flyer_kernel_matches_numpy_models(dice, rng):
     dcm_DC = dcm_from_quat(np.array(q))
     cm = np.array(r)
     center = cm - dcm_DC.T @ p.cm_offset_D
-    jets = aj.Jets(p.jet_origin, p.jet_axis, p.jet_core / p.jet_a, np.full(len(p.jet_a), 2.0))
+    jets = aj.Jets(p.jet_origin_C, p.jet_axis_C, p.jet_core / p.jet_a, np.full(len(p.jet_a), 2.0))
     f_jet, t_jet = aj.jet_wrench_C(center, cm, jets, p.air_density, p.radius, p.jet_a[0])
     f_cab = cabin_drag_force(v, p.v_air_C, p.air_density, 1.0, p.drag_cd_area)
     for name in ("drag", "srp", "gravity_gradient", "host_rotation", "orbital_offset"):
@@ -175,7 +175,7 @@ def test_flyer_kernel_matches_numpy_models(dice, rng):
             assert np.all(sf[src.INDEX[name]] == 0.0)
         if not src.BY_NAME[name].has_torque:
             assert np.all(st[src.INDEX[name]] == 0.0)
-    inertia = p.inertia
+    inertia = p.inertia_D
     torques = rel.apparent_torques_D(
         inertia,
         np.array(w),
@@ -227,12 +227,12 @@ def test_survey_trajectory_matches_an_independent_integration(dice):
         survey__duration_s=60.0,
     )
     ds = middeck.survey(s)
-    cfg = build.host_config(s)
-    p = build.flyer_params(s)
+    cfg = params.host_config(s)
+    p = params.flyer_params(s)
     n = cfg.mean_motion
     w = cfg.dcm_BO0 @ np.array([0.0, -n, 0.0])
     nadir = cfg.dcm_BO0 @ np.array([0.0, 0.0, 1.0])
-    jets = aj.Jets(p.jet_origin, p.jet_axis, p.jet_core / p.jet_a, np.full(len(p.jet_a), 2.0))
+    jets = aj.Jets(p.jet_origin_C, p.jet_axis_C, p.jet_core / p.jet_a, np.full(len(p.jet_a), 2.0))
 
     def rhs(_, x):
         r, v = x[:3], x[3:]

@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 
 import middeck
+from middeck import params
 from middeck.engine.host import propagate_host
-from middeck.scenario import build
+from middeck.params.memo import MEMO, MEMO_MAX_BYTES, Memo, section_key
 from middeck.sim import setup_cache as sc
 from middeck.sim.batch import clear_caches
 from middeck.sim.run import simulate
@@ -22,6 +23,11 @@ NAMES = ("position", "attitude", "thrust", "force_total", "torque_drag")
 @pytest.fixture(scope="module")
 def short():
     return middeck.preset("dice-shuttle-1997", {"simulation.duration_s": 20.0})
+
+
+def _kept(name: str) -> int:
+    """How many entries of the program's memo are of this builder (or kind)."""
+    return sum(1 for k in MEMO.data if k[0] == name)
 
 
 def _values(ds):
@@ -37,16 +43,16 @@ def _assert_same(a, b):
 def test_a_cache_hit_equals_a_cold_run(short):
     clear_caches()
     cold = _values(simulate(short))
-    assert len(sc._HOST.data) == 1 and len(sc._LOOP.data) == 1
+    assert _kept("host_series") == 1 and _kept("middeck.params.control.loop_params") == 1
     hit = simulate(short)
     # the user changes the first result in place: the kept values are not its arrays
     for k in NAMES:
         hit[k].values[...] = 0.0
     _assert_same(cold, _values(simulate(short)))
-    # clear_caches leaves nothing warm for a cold timing, the builder's authorities included
-    assert build._AUTHORITY_CACHE
+    # clear_caches leaves nothing warm for a cold timing, the builders' authorities included
+    assert _kept("middeck.params.thrusters._axis_authority") == 1
     clear_caches()
-    assert not build._AUTHORITY_CACHE and not sc._LOOP.data and not sc._HOST.data
+    assert not MEMO.data
 
 
 @pytest.mark.parametrize("example", ["dice-wheels.toml", "dice-air-system.toml"])
@@ -86,23 +92,32 @@ def test_a_changed_scenario_is_not_served_a_stale_value(short, override):
     assert not np.array_equal(warm[0]["position"], _values(simulate(short))[0]["position"])
 
 
-def test_the_key_ignores_name_and_seed_and_sees_a_rewritten_air_field(short, tmp_path):
+def test_the_key_is_what_a_builder_reads_and_sees_a_rewritten_air_field(short, tmp_path):
+    reads = params.LOOP_READS
     other = short.with_overrides({"name": "another", "simulation.seed": 9})
-    assert sc.setup_key(other) == sc.setup_key(short)
-    assert sc.setup_key(short.with_overrides({"simulation.dt_s": 0.05})) != sc.setup_key(short)
+    assert section_key(other, reads) == section_key(short, reads)
+    assert section_key(short.with_overrides({"simulation.dt_s": 0.05}), reads) != section_key(
+        short, reads
+    )
+    # a setting the loop does not read shares its bundles; one it reads does not
+    host = short.with_overrides({"orbit.altitude_km": 300.0})
+    assert section_key(host, reads) == section_key(short, reads)
+    assert section_key(short.with_overrides({"cabin.pressure_psi": 10.2}), ("cabin.density",)) != (
+        section_key(short, ("cabin.density",))
+    )
     path = tmp_path / "field.nc"
     path.write_bytes(b"x" * 10)
     s = short.with_overrides(
         {"disturbances.air_field.enabled": True, "disturbances.air_field.file": str(path)}
     )
-    before = sc.setup_key(s)
+    before = section_key(s, params.FLYER_READS)
     path.write_bytes(b"y" * 20)
     os.utime(path, ns=(1, 1))
-    assert sc.setup_key(s) != before
+    assert section_key(s.model_copy(), params.FLYER_READS) != before
 
 
 def test_the_memos_are_bounded():
-    memo = sc._Memo(3)
+    memo = Memo(3)
     made = []
     for k in range(5):
         assert memo.get(k, lambda k=k: made.append(k) or k * k) == k * k
@@ -119,9 +134,14 @@ def _nbytes(x) -> int:
 
 def test_the_kept_host_series_stay_under_100_mb(short):
     # measured on real propagations: the bytes per step of the host series, differenced
-    cfg = build.host_config(short)
+    cfg = params.host_config(short)
     a = _nbytes(propagate_host(cfg, 200, 0.1)[0])
     b = _nbytes(propagate_host(cfg, 400, 0.1)[0])
     per_step = (b - a) / 200
     assert per_step > 0
-    assert sc._HOST.size * (sc.HOST_MEMO_MAX_STEPS * per_step + a) <= 100e6  # bytes
+    assert sc.HOST_MEMO_MAX_STEPS * per_step + a <= MEMO_MAX_BYTES <= 100e6  # bytes
+    # and the memo holds to its byte bound: a fourth 18 MB series pushes out the first
+    memo = Memo(100, max_bytes=40.0)
+    for k in range(4):
+        memo.get(k, lambda: np.zeros(2), lambda v: 16)  # 16 bytes each
+    assert list(memo.data) == [2, 3] and memo.bytes == 32

@@ -6,6 +6,7 @@ from numpy.testing import assert_allclose
 from scipy.interpolate import PchipInterpolator
 
 import middeck
+from middeck import params
 from middeck.core import thruster as th
 from middeck.core.constants import CM
 from middeck.core.sources import all_off
@@ -107,7 +108,7 @@ def test_csv_table_in_a_scenario(tmp_path):
     s.write_text('extends = "dice-shuttle-1997"\n[thrusters.force_curve]\ncsv = "table.csv"\n')
     sc = middeck.load_scenario(s)
     assert sc.thrusters.force_curve.source == "CSV table.csv"
-    assert abs(sc.thrusters.force_curve.curve().full_on - 0.012) < 1e-15
+    assert abs(params.force_curve(sc.thrusters.force_curve).full_on - 0.012) < 1e-15
     assert middeck.load_scenario  # the dumped scenario is self-contained:
     (tmp_path / "copy.toml").write_text(sc.to_toml())
     assert middeck.load_scenario(tmp_path / "copy.toml") == sc
@@ -200,8 +201,8 @@ def test_white_jitter_statistics():
 
 def test_cabin_pressure_scales_the_thrust():
     lo = middeck.preset("dice-shuttle-1997", {"cabin.pressure_psi": 10.2})
-    from middeck.scenario import build
+    from middeck import params
 
-    f_lo, f_hi = build.thruster_bounds(lo)
+    f_lo, f_hi = params.thruster_bounds(lo)
     assert_allclose(f_hi, 9.31e-3 * 10.2 / 14.7, rtol=1e-3)
     assert_allclose(f_lo, -f_hi, rtol=0)  # T-nozzles push both ways

@@ -17,9 +17,9 @@ from scipy.signal import chirp
 from scipy.spatial.transform import Rotation
 
 import middeck
+from middeck import params
 from middeck.core import wheels as wh
 from middeck.core.allocation import authority_signed
-from middeck.scenario import build
 from middeck.scenario.loader import ScenarioError, list_presets, load_scenario
 
 DICE_I = np.diag([0.0477, 0.00923, 0.00923])  # [kg m^2] MODEL.md section 12 (rotors locked)
@@ -95,12 +95,12 @@ def _relative_rhs(p, u_motor):
         w_di = w_dc + w_bd
         torque = -DICE_I @ a_d + DICE_I @ np.cross(w_dc, w_bd) - np.cross(w_di, DICE_I @ w_di)
         u = u_motor(t) + wh.friction_torque(om, p.viscous, p.coulomb, p.smoothing)
-        tau_w, beta = wh.relative_rate_terms(p.axes, p.spin_inertia, w_dc, w_bd, a_d, om, u)
-        dw = p.inv_inertia_s @ (torque + tau_w)
-        dom = wh.wheel_accelerations(p.axes, p.spin_inertia, u, dw + beta)
+        tau_w, beta = wh.relative_rate_terms(p.axes_D, p.spin_inertia, w_dc, w_bd, a_d, om, u)
+        dw = p.inv_inertia_s_D @ (torque + tau_w)
+        dom = wh.wheel_accelerations(p.axes_D, p.spin_inertia, u, dw + beta)
         return np.concatenate([_qdot(q_bi, w_b), _qdot(q_dc, w_dc), dw, dom])
 
-    assert nw == p.axes.shape[0]
+    assert nw == p.axes_D.shape[0]
     return f
 
 
@@ -110,7 +110,7 @@ def _momentum_I(p, y, t):
     dcm_CD = Rotation.from_quat(q_dc / np.linalg.norm(q_dc)).as_matrix()
     dcm_IB = Rotation.from_quat(q_bi / np.linalg.norm(q_bi)).as_matrix()
     w_di = w_dc + dcm_CD.T @ w_b
-    return dcm_IB @ dcm_CD @ wh.total_momentum(DICE_I, p.axes, p.spin_inertia, w_di, om)
+    return dcm_IB @ dcm_CD @ wh.total_momentum(DICE_I, p.axes_D, p.spin_inertia, w_di, om)
 
 
 def test_wheel_spun_up_in_a_torque_free_flyer_conserves_momentum_in_a_turning_cabin():
@@ -143,9 +143,9 @@ def test_kinetic_energy_changes_by_the_motor_power_alone():
         w = rng.normal(0, 0.05, 3)
         om = rng.normal(0, 100, 4)
         u = rng.normal(0, 1e-3, 4)
-        dw, dom = wh.body_derivatives(DICE_I, p.axes, p.spin_inertia, w, om, u, np.zeros(3))
-        spin = p.axes @ w + om  # absolute spin rates
-        d_energy = w @ p.inertia_s @ dw + np.sum(p.spin_inertia * spin * (p.axes @ dw + dom))
+        dw, dom = wh.body_derivatives(DICE_I, p.axes_D, p.spin_inertia, w, om, u, np.zeros(3))
+        spin = p.axes_D @ w + om  # absolute spin rates
+        d_energy = w @ p.inertia_s_D @ dw + np.sum(p.spin_inertia * spin * (p.axes_D @ dw + dom))
         assert abs(d_energy - u @ om) <= 1e-12 * np.sum(np.abs(u * om))
 
 
@@ -162,13 +162,13 @@ def test_relative_form_is_the_inertial_form():
         w_di = w_dc + w_bd
         beta = alpha + np.cross(w_bd, w_dc)  # d/dt in D of omega_BI
         torque = tau_ext - DICE_I @ beta - np.cross(w_di, DICE_I @ w_di)
-        tau_w, beta_w = wh.relative_rate_terms(p.axes, p.spin_inertia, w_dc, w_bd, alpha, om, u)
-        dw_dc = np.linalg.solve(p.inertia_s, torque + tau_w)
-        dw, dom = wh.body_derivatives(DICE_I, p.axes, p.spin_inertia, w_di, om, u, tau_ext)
+        tau_w, beta_w = wh.relative_rate_terms(p.axes_D, p.spin_inertia, w_dc, w_bd, alpha, om, u)
+        dw_dc = np.linalg.solve(p.inertia_s_D, torque + tau_w)
+        dw, dom = wh.body_derivatives(DICE_I, p.axes_D, p.spin_inertia, w_di, om, u, tau_ext)
         assert_allclose(beta_w, beta, rtol=0, atol=1e-18)
         assert_allclose(dw_dc + beta, dw, rtol=1e-12, atol=1e-15)
         assert_allclose(
-            wh.wheel_accelerations(p.axes, p.spin_inertia, u, dw_dc + beta), dom, rtol=1e-12
+            wh.wheel_accelerations(p.axes_D, p.spin_inertia, u, dw_dc + beta), dom, rtol=1e-12
         )
 
 
@@ -187,11 +187,11 @@ def test_constant_wheel_torque_gives_the_linear_rate_ramp():
             torque = DICE_I @ np.cross(y[:3], w_bd) - np.cross(w_di, DICE_I @ w_di)
             u = np.array([u0])
             tau_w, beta = wh.relative_rate_terms(
-                p.axes, p.spin_inertia, y[:3], w_bd, np.zeros(3), y[3:], u
+                p.axes_D, p.spin_inertia, y[:3], w_bd, np.zeros(3), y[3:], u
             )
-            dw = p.inv_inertia_s @ (torque + tau_w)
+            dw = p.inv_inertia_s_D @ (torque + tau_w)
             return np.concatenate(
-                [dw, wh.wheel_accelerations(p.axes, p.spin_inertia, u, dw + beta)]
+                [dw, wh.wheel_accelerations(p.axes_D, p.spin_inertia, u, dw + beta)]
             )
 
         t = 30.0
@@ -212,10 +212,10 @@ def test_spinning_wheel_precesses_under_a_transverse_rate():
     def f(t, y):
         u = np.zeros(1)
         tau_w, beta = wh.relative_rate_terms(
-            p.axes, p.spin_inertia, y[:3], np.zeros(3), np.zeros(3), y[3:], u
+            p.axes_D, p.spin_inertia, y[:3], np.zeros(3), np.zeros(3), y[3:], u
         )
-        dw = p.inv_inertia_s @ (-np.cross(y[:3], DICE_I @ y[:3]) + tau_w)
-        return np.concatenate([dw, wh.wheel_accelerations(p.axes, p.spin_inertia, u, dw + beta)])
+        dw = p.inv_inertia_s_D @ (-np.cross(y[:3], DICE_I @ y[:3]) + tau_w)
+        return np.concatenate([dw, wh.wheel_accelerations(p.axes_D, p.spin_inertia, u, dw + beta)])
 
     t_end = 3 * 2 * math.pi / lam  # three precession periods (about 14.6 s)
     sol = solve_ivp(f, (0, t_end), [0, w0, 0, om0], method="DOP853", rtol=1e-12, atol=1e-15)
@@ -226,7 +226,7 @@ def test_spinning_wheel_precesses_under_a_transverse_rate():
 
 def test_no_wheels_change_nothing():
     p = wh.make_wheel_params(DICE_I, np.zeros((0, 3)), [], [], [])
-    assert_allclose(p.inv_inertia_s, np.linalg.inv(DICE_I), rtol=1e-15)
+    assert_allclose(p.inv_inertia_s_D, np.linalg.inv(DICE_I), rtol=1e-15)
     tau, beta = wh.relative_rate_terms_kernel(
         p, (0.1, 0.2, 0.3), (1e-3, 0.0, 0.0), (1e-5, 0.0, 0.0), 1.0, np.zeros(0), np.zeros(0)
     )
@@ -427,12 +427,12 @@ def test_compiled_management_matches_numpy(form):
         tau_k = wh.management_kernel(p, tuple(h), 0.1, st_k)
         if form == "proportional":
             tau_n, on = wh.proportional_management(
-                h, p.target_D, st_n[0] != 0, p.gain, p.threshold, p.release, p.torque_cap
+                h, p.target_D, st_n[0] != 0, p.gain, p.threshold, p.release, p.torque_cap_D
             )
             st_n[0] = float(on)
         else:
             tau_n, st_n = wh.impulse_management(
-                h, p.target_D, st_n, p.threshold, p.release, p.torque_cap, p.off_periods, 0.1
+                h, p.target_D, st_n, p.threshold, p.release, p.torque_cap_D, p.off_periods, 0.1
             )
         assert_allclose(tau_k, tau_n, rtol=1e-12, atol=1e-20)
         assert_allclose(st_k, st_n, rtol=1e-12, atol=1e-20)
@@ -498,7 +498,7 @@ def _momentum_history(p, seconds, ts=0.1):
 
 def test_example_profile_saturates_without_dumping_and_not_with_it():
     s = load_scenario(EXAMPLE)
-    p = build.wheel_params(s)
+    p = params.wheel_params(s)
     with_dump = _momentum_history(p, 300.0)
     without = _momentum_history(p._replace(management=wh.MGMT_OFF), 300.0)
     assert wh.peak_speed_fraction(without, p.speed_limit, axis=0)[2] >= 1.0
@@ -514,8 +514,8 @@ def test_time_to_dump_a_full_wheel_from_the_pure_torque_authority(dice):
     # Reference case: MODEL.md section 14 gives 2.49e-3 N m of pure torque about z for the thesis
     # geometry; a full 15 mN m s wheel on z empties in 15e-3 / 2.49e-3 = 6.0 s. The wheel
     # module's LP along any direction agrees with the allocation's per-axis LP.
-    b = build.allocation_map(dice)
-    lo, hi = build.thruster_bounds(dice)
+    b = params.allocation_map(dice)
+    lo, hi = params.thruster_bounds(dice)
     along = wh.pure_torque_authority(b, hi, lo)
     assert_allclose(along, authority_signed(b, hi, lo)[0, 3:], rtol=1e-9)
     assert abs(along[2] - 2.49e-3) < 0.01e-3
@@ -571,7 +571,7 @@ def test_requirement_helpers():
 
 def test_example_budget(dice):
     s = load_scenario(EXAMPLE)
-    budget = build.wheel_budget(s, peak_torque_D=(1.6e-4, 1.6e-4, 1.6e-4))
+    budget = params.wheel_budget(s, peak_torque_D=(1.6e-4, 1.6e-4, 1.6e-4))
     assert_allclose(budget["capacity_D"], J * 628.3, rtol=1e-12)
     assert np.all(budget["margin_D"] >= 1.0)  # thesis peak real torque 1.6e-4 N m (MODEL.md 17)
     assert np.all(budget["full_dump_time"] < 15.0)
@@ -581,7 +581,7 @@ def test_example_budget(dice):
     assert_allclose(law[[0, 2]], math.log(J * 628.3 / 2.5e-3) / 0.05, rtol=1e-9)
     assert law[1] > law[0] and abs(law[1] - law[0]) < 1e-3 * law[0]
     # no thrusters, no dumping: the margin is negative and a full wheel never empties
-    off = build.wheel_budget(s.with_overrides({"thrusters.enabled": False}), (1.6e-4,) * 3)
+    off = params.wheel_budget(s.with_overrides({"thrusters.enabled": False}), (1.6e-4,) * 3)
     assert np.all(off["margin_D"] < 0) and np.all(np.isinf(off["full_dump_time"]))
 
 
@@ -602,20 +602,24 @@ def test_compiled_dynamics_match_numpy():
         tau_k, beta_k = wh.relative_rate_terms_kernel(
             p, tuple(w_dc), tuple(w_bd), tuple(alpha), oo, om, u
         )
-        tau_n, beta_n = wh.relative_rate_terms(p.axes, p.spin_inertia, w_dc, w_bd, alpha, om, u, oo)
+        tau_n, beta_n = wh.relative_rate_terms(
+            p.axes_D, p.spin_inertia, w_dc, w_bd, alpha, om, u, oo
+        )
         assert_allclose(tau_k, tau_n, rtol=1e-12, atol=1e-20)
         assert_allclose(beta_k, beta_n, rtol=1e-12, atol=1e-20)
         assert_allclose(
             wh.wheel_momentum_kernel(p, om),
-            wh.wheel_momentum(p.axes, p.spin_inertia, om),
+            wh.wheel_momentum(p.axes_D, p.spin_inertia, om),
             rtol=1e-12,
         )
         wdot = rng.normal(0, 1e-2, 3)
         wh.wheel_accelerations_kernel(p, u, tuple(wdot), a_out)
-        assert_allclose(a_out, wh.wheel_accelerations(p.axes, p.spin_inertia, u, wdot), rtol=1e-12)
+        assert_allclose(
+            a_out, wh.wheel_accelerations(p.axes_D, p.spin_inertia, u, wdot), rtol=1e-12
+        )
         t = rng.normal(0, 1e-3, 3)
         assert_allclose(
-            wh.apply_inverse_inertia_kernel(p, tuple(t)), p.inv_inertia_s @ t, rtol=1e-12
+            wh.apply_inverse_inertia_kernel(p, tuple(t)), p.inv_inertia_s_D @ t, rtol=1e-12
         )
         for i in range(4):
             assert wh.friction_torque_kernel(
@@ -634,23 +638,25 @@ def test_batch_shapes(batch):
     w = rng.normal(0, 0.05, batch + (3,))
     om = rng.normal(0, 100, batch + (4,))
     u = rng.normal(0, 1e-3, batch + (4,))
-    assert wh.wheel_momentum(p.axes, p.spin_inertia, om).shape == batch + (3,)
+    assert wh.wheel_momentum(p.axes_D, p.spin_inertia, om).shape == batch + (3,)
     assert wh.friction_torque(om, p.viscous, p.coulomb, p.smoothing).shape == batch + (4,)
     assert wh.motor_torque(u, om, p.torque_limit, p.speed_limit).shape == batch + (4,)
-    dw, dom = wh.body_derivatives(DICE_I, p.axes, p.spin_inertia, w, om, u, np.zeros(batch + (3,)))
+    dw, dom = wh.body_derivatives(
+        DICE_I, p.axes_D, p.spin_inertia, w, om, u, np.zeros(batch + (3,))
+    )
     assert dw.shape == batch + (3,) and dom.shape == batch + (4,)
-    tau, beta = wh.relative_rate_terms(p.axes, p.spin_inertia, w, w * 0.1, w * 0.01, om, u)
+    tau, beta = wh.relative_rate_terms(p.axes_D, p.spin_inertia, w, w * 0.1, w * 0.01, om, u)
     assert tau.shape == batch + (3,) and beta.shape == batch + (3,)
     # each batch element equals the unbatched call
     flat_w, flat_om, flat_u = w.reshape(-1, 3), om.reshape(-1, 4), u.reshape(-1, 4)
     for n in range(flat_w.shape[0]):
         one, _ = wh.body_derivatives(
-            DICE_I, p.axes, p.spin_inertia, flat_w[n], flat_om[n], flat_u[n], np.zeros(3)
+            DICE_I, p.axes_D, p.spin_inertia, flat_w[n], flat_om[n], flat_u[n], np.zeros(3)
         )
         assert_allclose(dw.reshape(-1, 3)[n], one, rtol=1e-14)
     h = rng.normal(0, 5e-3, batch + (3,))
     tau_m, on = wh.proportional_management(
-        h, np.zeros(3), np.zeros(batch, bool), 0.05, 5e-3, 2e-3, p.torque_cap
+        h, np.zeros(3), np.zeros(batch, bool), 0.05, 5e-3, 2e-3, p.torque_cap_D
     )
     assert tau_m.shape == batch + (3,) and on.shape == batch
     tau_i, st = wh.impulse_management(
@@ -669,10 +675,10 @@ def test_presets_carry_no_wheels_and_the_example_builds():
         assert not middeck.preset(name).wheels.units
     s = load_scenario(EXAMPLE)
     assert [u.name for u in s.wheels.units] == ["RWx", "RWy", "RWz"]
-    p = build.wheel_params(s)
-    assert p.axes.shape == (3, 3) and p.profile_rows.shape == (3, wh.N_PROFILE_COLS)
-    assert_allclose(p.torque_cap, 0.5 * build.axis_authority(s)[3:], rtol=1e-15)
-    assert_allclose(p.inertia_s, DICE_I - J * np.eye(3), rtol=1e-15)
+    p = params.wheel_params(s)
+    assert p.axes_D.shape == (3, 3) and p.profile_rows.shape == (3, wh.N_PROFILE_COLS)
+    assert_allclose(p.torque_cap_D, 0.5 * params.axis_authority(s)[3:], rtol=1e-15)
+    assert_allclose(p.inertia_s_D, DICE_I - J * np.eye(3), rtol=1e-15)
     # the TOML dump of the example loads back to the same scenario
     assert s.with_overrides({}) == s
 
@@ -686,10 +692,10 @@ def test_wheel_table_from_csv(tmp_path):
     s = load_scenario(tmp_path / "s.toml")
     tb = s.wheels.experiment.table
     assert tb.source == "CSV prof.csv" and tb.columns == ["RWz"] and tb.time_s == [0, 10, 20]
-    p = build.wheel_params(s)
+    p = params.wheel_params(s)
     out = np.empty(3)
     wh.wheel_profile_kernel(p, 150, out)  # t = 15 s: held at the 10 s row (plus the terms)
-    ref = wh.profile_torque(build.wheel_profile(s), 150, 0.1)
+    ref = wh.profile_torque(params.wheel_profile(s), 150, 0.1)
     assert_allclose(out, ref, rtol=1e-15)
     assert ref[2] == 5e-4  # the table alone: the RWz step starts at 20 s
 

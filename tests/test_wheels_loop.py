@@ -17,10 +17,9 @@ from numpy.testing import assert_allclose
 from scipy.spatial.transform import Rotation
 
 import middeck
-from middeck import cli
+from middeck import cli, params
 from middeck.core import wheels as wh
 from middeck.core.sources import all_off
-from middeck.scenario import build
 from middeck.scenario.loader import load_scenario
 from middeck.sim.run import simulate, summary_of
 
@@ -51,11 +50,11 @@ NO_THRUSTERS = {**TORQUE_FREE, "thrusters.enabled": False, "control.enabled": Fa
 def _momentum_C(s, ds):
     """Total angular momentum ``R_CD (I omega + h)`` [N m s] in C from a run's records (I with
     the rotors locked, omega the rate of D relative to the inertial C)."""
-    p = build.wheel_params(s)
+    p = params.wheel_params(s)
     inertia = s.freeflyer.inertia_matrix
     dcm_CD = Rotation.from_rotvec(ds.attitude.values).as_matrix()
     h_D = ds.angular_velocity.values @ inertia.T
-    h_D = h_D + wh.wheel_momentum(p.axes, p.spin_inertia, ds.wheel_speed.values)
+    h_D = h_D + wh.wheel_momentum(p.axes_D, p.spin_inertia, ds.wheel_speed.values)
     return np.einsum("tij,tj->ti", dcm_CD, h_D)
 
 
@@ -105,7 +104,7 @@ def test_compiled_loop_matches_the_numpy_inertial_form(spin_up):
     # the numpy control period (wheels.wheel_control, every control period) and friction
     # (wheels.friction_torque), RK4 written out here.
     s, ds = spin_up
-    p = build.wheel_params(s)
+    p = params.wheel_params(s)
     inertia = s.freeflyer.inertia_matrix
     dt = s.simulation.dt_s
     ts = 1.0 / s.control.rate_hz
@@ -117,7 +116,7 @@ def test_compiled_loop_matches_the_numpy_inertial_form(spin_up):
 
     def rates(om, sp):
         u_net = u + wh.friction_torque(sp, p.viscous, p.coulomb, p.smoothing)
-        return wh.body_derivatives(inertia, p.axes, p.spin_inertia, om, sp, u_net, np.zeros(3))
+        return wh.body_derivatives(inertia, p.axes_D, p.spin_inertia, om, sp, u_net, np.zeros(3))
 
     om_ref, sp_ref = [omega], [speed]
     for k in range(s.simulation.steps):
@@ -135,7 +134,7 @@ def test_compiled_loop_matches_the_numpy_inertial_form(spin_up):
     assert_allclose(ds.angular_velocity.values, om_ref, rtol=0, atol=1e-12 * np.abs(om_ref).max())
     assert_allclose(ds.wheel_speed.values, sp_ref, rtol=0, atol=1e-12 * np.abs(sp_ref).max())
     assert_allclose(
-        ds.wheel_momentum.values, wh.wheel_momentum(p.axes, p.spin_inertia, sp_ref), atol=1e-15
+        ds.wheel_momentum.values, wh.wheel_momentum(p.axes_D, p.spin_inertia, sp_ref), atol=1e-15
     )
 
 
@@ -220,7 +219,7 @@ def test_total_momentum_balance_with_the_thrusters_torque():
     ds = simulate(s, record=rec)
     h_C = _momentum_C(s, ds)
     dcm_CD = Rotation.from_rotvec(ds.attitude.values).as_matrix()
-    tau_C = np.einsum("tij,tj->ti", dcm_CD, ds.thrust.values @ build.allocation_map(s)[3:].T)
+    tau_C = np.einsum("tij,tj->ti", dcm_CD, ds.thrust.values @ params.allocation_map(s)[3:].T)
     dt = np.diff(ds.time.values)[:, None]
     impulse = np.concatenate([np.zeros((1, 3)), np.cumsum(0.5 * (tau_C[1:] + tau_C[:-1]) * dt, 0)])
     dh = h_C - h_C[0]
@@ -257,7 +256,7 @@ def test_time_to_dump_a_full_wheel_from_the_pure_torque_authority(fraction):
             "wheels.management.max_torque_fraction": fraction,
         },
     )
-    authority = build.axis_authority(s)[5]
+    authority = params.axis_authority(s)[5]
     assert authority == pytest.approx(2.49e-3, rel=2e-3)
     ds = simulate(s, record=["wheel_momentum", "dumping_torque", "position"])
     h = np.abs(ds.wheel_momentum.values[:, 2])
@@ -309,7 +308,7 @@ def test_impulse_form_spreads_the_dump_under_its_on_fraction_cap():
     m_ = s.wheels.management
     ts, off = 1.0 / s.control.rate_hz, m_.off_periods
     assert s.simulation.dt_s == ts  # one record per control period
-    cap = m_.max_torque_fraction * build.axis_authority(s)[5]
+    cap = m_.max_torque_fraction * params.axis_authority(s)[5]
     t, h = ds.time.values, ds.wheel_momentum.values[:, 2]
     tau = ds.dumping_torque.values
     h0, tol = h[0], 1e-6  # [N m s]
@@ -553,12 +552,12 @@ def test_wheels_in_a_turning_cabin_conserve_the_inertial_momentum():
     }
     s = load_scenario(EXAMPLE, over)
     ds = simulate(s, record=["attitude", "angular_velocity", "wheel_speed"])
-    w_CI_C = build.host_config(s).dcm_BO0 @ np.array([0.0, -n, 0.0])  # C is parallel to B
-    p = build.wheel_params(s)
+    w_CI_C = params.host_config(s).dcm_BO0 @ np.array([0.0, -n, 0.0])  # C is parallel to B
+    p = params.wheel_params(s)
     dcm_CD = Rotation.from_rotvec(ds.attitude.values).as_matrix()
     w_DI_D = ds.angular_velocity.values + np.einsum("tji,j->ti", dcm_CD, w_CI_C)
     h_D = w_DI_D @ s.freeflyer.inertia_matrix.T
-    h_D = h_D + wh.wheel_momentum(p.axes, p.spin_inertia, ds.wheel_speed.values)
+    h_D = h_D + wh.wheel_momentum(p.axes_D, p.spin_inertia, ds.wheel_speed.values)
     t = ds.time.values
     dcm_IC = Rotation.from_rotvec(np.outer(t, w_CI_C)).as_matrix()
     h_I = np.einsum("tij,tjk,tk->ti", dcm_IC, dcm_CD, h_D)
@@ -617,10 +616,10 @@ def test_dumping_arrives_with_a_stray_force_within_the_deadband_bound(form):
         assert stray.max() > 0.5e-3
     # closed form of the bound for the table model: one thruster along y at its largest slope
     s = base.with_overrides({"thrusters.motor.deadband_v": 0.5})
-    curve = s.thrusters.force_curve.curve()
+    curve = params.force_curve(s.thrusters.force_curve)
     x = np.linspace(0.0, curve.travel, 401)
     slope = np.abs(np.gradient(curve.net(x), x)).max()  # [N/m]
-    b = build.allocation_map(s)
+    b = params.allocation_map(s)
     e = 0.5 / s.control.servo_gain_v_per_m  # [m]
     assert_allclose(bound, np.abs(b[:3]) @ np.full(b.shape[1], slope * e), rtol=1e-12)
 
@@ -630,8 +629,8 @@ def test_the_dumping_margin_counts_the_torque_the_deadband_withholds():
     # lowers it; without a dead band it is the pure-torque margin.
     s = load_scenario(EXAMPLE)
     peak = np.array([1.6e-4, 1.6e-4, 1.6e-4])  # [N m] MODEL.md 17's real peak torque
-    with_db = build.wheel_budget(s, peak)
-    without = build.wheel_budget(s.with_overrides({"thrusters.motor.deadband_v": 0.0}), peak)
+    with_db = params.wheel_budget(s, peak)
+    without = params.wheel_budget(s.with_overrides({"thrusters.motor.deadband_v": 0.0}), peak)
     withheld = with_db["deadband_D"][3:]
     assert np.all(withheld > 0)
     need = with_db["need_D"]

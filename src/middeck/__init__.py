@@ -13,6 +13,7 @@ The physics lives in :mod:`middeck.core` (pure functions of numpy arrays), the t
 :mod:`middeck.sim`.
 """
 
+from . import params  # noqa: F401  (first: it registers the schema's model checks)
 from ._version import __version__
 from .reporting import report
 from .scenario import Scenario, ScenarioError, list_presets, load_scenario, preset

@@ -224,12 +224,12 @@ def checked(scenario, key: str = ""):
     """The scenario, checked as ``middeck check`` checks one: its tuning and geometry, its air
     field's file and its envelope (every dimension at its corners). ``key`` prefixes the
     message's key for a scenario named by an option (``--compare``) or a sweep's ``base``."""
-    from .scenario import build
+    from . import params
     from .scenario.errors import ScenarioError
 
     try:
-        build.loop_params(scenario)  # tuning and geometry errors surface before anything runs
-        build.check_air_field(scenario)
+        params.loop_params(scenario)  # tuning and geometry errors surface before anything runs
+        params.check_air_field(scenario)
         if scenario.envelope is not None:
             from .verification import envelope as ev
 
@@ -353,10 +353,10 @@ def cmd_survey(args):
             _thesis_survey(out.path, Path(args.out))
         return
     scenario = _with_options(load_from_args(args), "survey", duration_s=args.duration, dt_s=args.dt)
-    from .scenario import build
+    from . import params
 
     sv = scenario.survey
-    build.air_field_params(scenario, round(sv.duration_s / sv.dt_s) * sv.dt_s)  # read, checked
+    params.air_field_params(scenario, round(sv.duration_s / sv.dt_s) * sv.dt_s)  # read, checked
 
     from .io.atomic import write_json, write_netcdf
     from .plots.survey import write_survey_figures
@@ -461,12 +461,12 @@ def cmd_run(args):
     scenario = _with_options(
         load_from_args(args), "simulation", duration_s=args.duration, dt_s=args.dt, seed=args.seed
     )
-    from .scenario import build
+    from . import params
 
     _check_step_target(scenario, step)
-    build.loop_params(scenario, step)  # tuning errors surface before anything is written
+    params.loop_params(scenario, step)  # tuning errors surface before anything is written
     sim = scenario.simulation
-    build.air_field_params(scenario, sim.steps * sim.dt_s)  # its block read and checked (cached)
+    params.air_field_params(scenario, sim.steps * sim.dt_s)  # its block read and checked (cached)
 
     from .engine.flyer import FAULT_LEFT_FIELD, FAULT_NONFINITE
     from .io.atomic import write_json, write_netcdf
@@ -767,10 +767,10 @@ def cmd_report(args):
             load(args.sweep)
         except (ValueError, KeyError, FileNotFoundError) as exc:
             raise UsageError(f"--sweep: {args.sweep}: {exc}") from None
-    from .scenario import build
+    from . import params
 
     _check_step_target(scenario, step)
-    build.loop_params(scenario, step)
+    params.loop_params(scenario, step)
     from .reporting.build import build_report
 
     with _output(args, "report") as out:

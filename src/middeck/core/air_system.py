@@ -89,6 +89,7 @@ import numpy as np
 from scipy.interpolate import PchipInterpolator, PPoly
 from scipy.optimize import brentq
 
+from ..bundles.air_system import AirSystemParams
 from .allocation import authority_along
 from .constants import INCH
 from .thruster import ppoly_interval
@@ -333,74 +334,6 @@ def branch_conductance(cd_area, duct_k, rho):
 
 
 # --------------------------------------------------------------------------- bundle
-class AirSystemParams(NamedTuple):
-    """Everything the air-system functions need, as arrays (frozen; numba-ready).
-
-    Sizes: ``Nm`` modules (a fan set and its plenum each), ``Nc`` clusters (branches),
-    ``Nz = 2 M`` nozzles (A and B of each of the M thrusters).
-
-    Attributes
-    ----------
-    fan_breaks, fan_coef : (n+1,), (k, n) the fan curve at reference conditions (scipy PPoly).
-    fan_q_end, fan_p_end, fan_slope_end, fan_q_peak, fan_q_free : the curve's end, peak and free
-        delivery [m^3/s, Pa, Pa s/m^3].
-    fan_reference_speed : [rad/s] speed of the curve.
-    fan_reference_density : [kg/m^3] density of the curve; losses ``k`` and ``r`` are given at it.
-    fan_size_ratio : D / D_ref.
-    fan_efficiency : air power / shaft power.
-    motor_efficiency : shaft power / electrical power.
-    n_parallel, n_series : (Nm,) float, fans per module.
-    speed : (Nm,) [rad/s] set speed (the speed itself without a motor curve).
-    motor_on, motor_governed : (Nm,) bool.
-    motor_stall_torque : (Nm,) [N m]; motor_no_load_speed : (Nm,) [rad/s].
-    internal_k : (Nm,) [Pa s^2/m^6] quadratic internal loss at the reference density.
-    internal_linear : (Nm,) [Pa s/m^3] laminar internal loss (density-independent).
-    leak_area : (Nm,) [m^2] effective leak area (Cd included).
-    cluster_module : (Nc,) int; cluster_duct_k : (Nc,) [Pa s^2/m^6] at the reference density.
-    nozzle_cluster : (Nz,) int; nozzle_cd : (Nz,); nozzle_area : (Nz,) [m^2] fully open area.
-    jet_contraction : Cd_c; thrust_factor : f.
-    valve_law : LAW_TABLE, LAW_WEDGE or LAW_FLAP; valve_params : (4,) the law's numbers;
-    valve_breaks, valve_coef : PCHIP of the open fraction (LAW_TABLE); travel : [m].
-    single : (M,) bool, one-nozzle thrusters.
-    """
-
-    fan_breaks: np.ndarray
-    fan_coef: np.ndarray
-    fan_q_end: float
-    fan_p_end: float
-    fan_slope_end: float
-    fan_q_peak: float
-    fan_q_free: float
-    fan_reference_speed: float
-    fan_reference_density: float
-    fan_size_ratio: float
-    fan_efficiency: float
-    motor_efficiency: float
-    n_parallel: np.ndarray
-    n_series: np.ndarray
-    speed: np.ndarray
-    motor_on: np.ndarray
-    motor_governed: np.ndarray
-    motor_stall_torque: np.ndarray
-    motor_no_load_speed: np.ndarray
-    internal_k: np.ndarray
-    internal_linear: np.ndarray
-    leak_area: np.ndarray
-    cluster_module: np.ndarray
-    cluster_duct_k: np.ndarray
-    nozzle_cluster: np.ndarray
-    nozzle_cd: np.ndarray
-    nozzle_area: np.ndarray
-    jet_contraction: float
-    thrust_factor: float
-    valve_law: int
-    valve_params: np.ndarray
-    valve_breaks: np.ndarray
-    valve_coef: np.ndarray
-    travel: float
-    single: np.ndarray
-
-
 def make_params(
     fan: FanCurve,
     *,

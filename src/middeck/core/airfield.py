@@ -65,10 +65,11 @@ from __future__ import annotations
 
 import itertools
 import math
-from typing import NamedTuple
 
 import numba as nb
 import numpy as np
+
+from ..bundles.air_field import AirFieldParams
 
 OUTSIDE_POLICIES = ("zero", "nearest", "stop")
 """What the wind is outside the field's extent, in the order of :attr:`AirFieldParams.outside`."""
@@ -76,33 +77,6 @@ OUTSIDE_ZERO, OUTSIDE_NEAREST, OUTSIDE_STOP = 0, 1, 2
 
 SHELL_RADIUS_FACTOR = math.sqrt(3.0) / 2.0
 """Shell radius over the disc radius: the sphere's mean square lever arm equals the disc's."""
-
-
-class AirFieldParams(NamedTuple):
-    """Everything the air-field source needs, SI; the numpy functions and kernels take it alike.
-
-    Build it with :func:`grid_air_field` (or :func:`no_air_field` when the source is off).
-    """
-
-    velocity_G: np.ndarray  # (T, NX, NY, NZ, 3) [m/s] loaded samples, in G components
-    origin_G: np.ndarray  # (3,) [m] node (0, 0, 0) of velocity_G, in G
-    inv_spacing_G: np.ndarray  # (3,) [1/m] one over the node spacing along x, y, z of G
-    lo_G: np.ndarray  # (3,) [m] lower corner of the whole field's extent (not only the loaded part)
-    hi_G: np.ndarray  # (3,) [m] upper corner of the whole field's extent
-    dcm_GC: np.ndarray  # (3, 3) maps C components to G components
-    r_GC_C: np.ndarray  # (3,) [m] origin of G relative to home, in C
-    scale: float  # [-] multiplies every field velocity
-    v_base_C: np.ndarray  # (3,) [m/s] uniform flow added to the field (ventilation when "add")
-    time_offset: float  # [s] field time at run time t = 0
-    t_first: float  # [s] first time of the whole field
-    t_last: float  # [s] last time of the whole field (t_first for a steady field)
-    t0_loaded: float  # [s] field time of velocity_G[0]
-    inv_dt: float  # [1/s] one over the field's time step (0 for a steady field)
-    loop: bool  # past t_last, start again at t_first; else hold the last values
-    outside: int  # OUTSIDE_ZERO, OUTSIDE_NEAREST or OUTSIDE_STOP
-    shell_D: np.ndarray  # (N, 3) [m] shell points relative to the CM, in D
-    shell_cd_area: np.ndarray  # (N,) [m^2] C_D A_k of each point; the sum is C_D A
-    air_density: float  # [kg/m^3]
 
 
 def grid_air_field(

@@ -24,33 +24,7 @@ import functools
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-DIURNAL_TABLE_30DEG = (
-    1.068,
-    1.053,
-    1.043,
-    1.038,
-    1.037,
-    1.040,
-    1.049,
-    1.069,
-    1.097,
-    1.133,
-    1.172,
-    1.208,
-    1.238,
-    1.258,
-    1.266,
-    1.263,
-    1.251,
-    1.232,
-    1.209,
-    1.184,
-    1.159,
-    1.133,
-    1.109,
-    1.087,
-)
-"""Thesis Table 2.2: diurnal factor at 30 deg latitude, local solar hours 0 to 23."""
+from ..data.thesis import DIURNAL_TABLE_30DEG  # noqa: E402, F401  (Thesis Table 2.2)
 
 HEALD_REFERENCE_DENSITY = 2.5e-8
 """[kg/m^3] reference density at the reference altitude (thesis code)."""

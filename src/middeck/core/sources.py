@@ -36,7 +36,7 @@ HOST_STATE = (
     "disturbances.srp",
     "disturbances.gravity_gradient",
 )
-"""Scenario sections that set the host's motion (:func:`middeck.scenario.build.host_config`):
+"""Scenario sections that set the host's motion (:func:`middeck.params.host.host_config`):
 its orbit, its body and attitude, the air it flies through and the loads that turn it."""
 
 

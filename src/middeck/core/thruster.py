@@ -40,16 +40,8 @@ import numba as nb
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
+from ..data.thesis import TABLE_D7_G, TABLE_D10_CM, TABLE_D10_G  # noqa: F401
 from .constants import CM, G0_FORCE_BALANCE
-
-TABLE_D10_CM = (0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0, 4.5, 5.0)
-"""Valve positions [cm] of Table D.10 (bus full)."""
-
-TABLE_D10_G = (1.9, 1.8, 1.4, 0.9, 0.9, 0.6, 0.3, 0.2, 0.04, 0.0, 0.0)
-"""Force readings [g] of Table D.10; the 2.5 cm cell is unreadable, 0.6 g is linear between."""
-
-TABLE_D7_G = (0.9, 1.4, 1.1, 0.4, 2.0, 2.1, 0.9, 1.1, 1.8, 1.8, 0.6, 1.0)
-"""Per-nozzle readings [g] of Table D.7 (empty bus), for the plenum-imbalance option."""
 
 
 def reading_to_newton(reading_g, g=G0_FORCE_BALANCE, reflection=0.5):

@@ -65,10 +65,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import NamedTuple
 
 import numba as nb
 import numpy as np
+
+from ..bundles.wheels import WheelParams
 
 MODES = ("experiment", "attitude_control")
 """(a) wheels follow the profile, thrusters hold position and attitude; (b) the attitude channels
@@ -105,39 +106,6 @@ EDGE_TOL = 1e-9
 
 
 # --------------------------------------------------------------------------- parameters
-class WheelParams(NamedTuple):
-    """The wheels of one run, SI, as the compiled kernels take them (see :func:`wheel_params`).
-
-    W wheels (W may be 0), P profile components, N table rows.
-    """
-
-    enabled: bool
-    mode: int  # index in MODES
-    axes: np.ndarray  # (W, 3) unit spin axes in D
-    spin_inertia: np.ndarray  # (W,) [kg m^2] rotor inertia about its axis, J
-    torque_limit: np.ndarray  # (W,) [N m] motor torque limit
-    speed_limit: np.ndarray  # (W,) [rad/s] speed limit (relative to the body)
-    viscous: np.ndarray  # (W,) [N m s/rad] viscous friction coefficient b
-    coulomb: np.ndarray  # (W,) [N m] Coulomb friction c
-    smoothing: np.ndarray  # (W,) [rad/s] linear-friction zone omega_s (0: exact sign)
-    initial_speed: np.ndarray  # (W,) [rad/s]
-    pinv: np.ndarray  # (W, 3) pseudo-inverse of A = [a_1 ... a_W] (3, W): body torque -> u
-    inertia_s: np.ndarray  # (3, 3) [kg m^2] I - sum J a a^T
-    inv_inertia_s: np.ndarray  # (3, 3)
-    management: int  # index in MANAGEMENT_FORMS
-    gain: float  # [1/s] K of the proportional law
-    threshold: float  # [N m s] |h - h_target| that starts dumping
-    release: float  # [N m s] |h - h_target| at which dumping stops (impulse: h_min)
-    target_D: np.ndarray  # (3,) [N m s] momentum target in D
-    torque_cap: np.ndarray  # (3,) [N m] per-axis dumping torque caps (inf: none)
-    off_periods: int  # impulse form: control periods without dumping after each dumping one
-    profile_rows: np.ndarray  # (P, N_PROFILE_COLS)
-    table_step: np.ndarray  # (N,) table knots in steps (t / dt)
-    table_torque: np.ndarray  # (N, W) [N m]
-    table_hold: bool  # zero-order hold between knots (else linear)
-    dt: float  # [s] integration step of the profile clock
-
-
 @dataclass(frozen=True)
 class Management:
     """Momentum-management settings.
@@ -229,7 +197,7 @@ def make_wheel_params(
     return WheelParams(
         enabled=bool(enabled),
         mode=MODES.index(mode),
-        axes=np.array(a, order="C"),
+        axes_D=np.array(a, order="C"),
         spin_inertia=j,
         torque_limit=per_wheel(torque_limit),
         speed_limit=per_wheel(speed_limit),
@@ -237,15 +205,15 @@ def make_wheel_params(
         coulomb=per_wheel(coulomb),
         smoothing=per_wheel(smoothing),
         initial_speed=per_wheel(initial_speed),
-        pinv=np.ascontiguousarray(np.linalg.pinv(a.T) if w else np.zeros((0, 3))),
-        inertia_s=np.ascontiguousarray(i_s),
-        inv_inertia_s=np.ascontiguousarray(np.linalg.inv(i_s)),
+        pinv_D=np.ascontiguousarray(np.linalg.pinv(a.T) if w else np.zeros((0, 3))),
+        inertia_s_D=np.ascontiguousarray(i_s),
+        inv_inertia_s_D=np.ascontiguousarray(np.linalg.inv(i_s)),
         management=MANAGEMENT_FORMS.index(m.form),
         gain=float(m.gain),
         threshold=float(m.threshold),
         release=float(m.release),
         target_D=np.asarray(m.target_D, dtype=float).reshape(3).copy(),
-        torque_cap=np.asarray(m.torque_cap, dtype=float).reshape(3).copy(),
+        torque_cap_D=np.asarray(m.torque_cap, dtype=float).reshape(3).copy(),
         off_periods=int(m.off_periods),
         profile_rows=rows,
         table_step=t_step,
@@ -450,7 +418,7 @@ def wheel_momentum_arrays(axes, spin_inertia, speed):
 @nb.njit(cache=True)
 def wheel_momentum_kernel(p, speed):
     """:func:`wheel_momentum_arrays` of a bundle."""
-    return wheel_momentum_arrays(p.axes, p.spin_inertia, speed)
+    return wheel_momentum_arrays(p.axes_D, p.spin_inertia, speed)
 
 
 @nb.njit(cache=True)
@@ -486,7 +454,7 @@ def relative_rate_terms_arrays(
 def relative_rate_terms_kernel(p, omega_DC, omega_BI, alpha_BI, oo_on, speed, u_net):
     """:func:`relative_rate_terms_arrays` of a bundle."""
     return relative_rate_terms_arrays(
-        p.axes, p.spin_inertia, omega_DC, omega_BI, alpha_BI, oo_on, speed, u_net
+        p.axes_D, p.spin_inertia, omega_DC, omega_BI, alpha_BI, oo_on, speed, u_net
     )
 
 
@@ -501,13 +469,13 @@ def wheel_accelerations_arrays(axes, spin_inertia, u_net, omega_dot_DI, out):
 @nb.njit(cache=True)
 def wheel_accelerations_kernel(p, u_net, omega_dot_DI, out):
     """:func:`wheel_accelerations_arrays` of a bundle."""
-    wheel_accelerations_arrays(p.axes, p.spin_inertia, u_net, omega_dot_DI, out)
+    wheel_accelerations_arrays(p.axes_D, p.spin_inertia, u_net, omega_dot_DI, out)
 
 
 @nb.njit(cache=True)
 def apply_inverse_inertia_kernel(p, torque):
     """``I_s^-1 torque`` for a 3-tuple torque in D."""
-    m = p.inv_inertia_s
+    m = p.inv_inertia_s_D
     return (
         m[0, 0] * torque[0] + m[0, 1] * torque[1] + m[0, 2] * torque[2],
         m[1, 0] * torque[0] + m[1, 1] * torque[1] + m[1, 2] * torque[2],
@@ -917,7 +885,7 @@ def wheel_control(p: WheelParams, k, ts, tau_att, speed, mstate):
     speed = np.asarray(speed, dtype=float)
     prof = _profile_from_params(p)
     u_prof = profile_torque(prof, k, p.dt)
-    h = wheel_momentum(p.axes, p.spin_inertia, speed)
+    h = wheel_momentum(p.axes_D, p.spin_inertia, speed)
     mstate = np.array(mstate, dtype=float, copy=True)
     if p.management == MGMT_PROPORTIONAL:
         tau_m, on = proportional_management(
@@ -927,20 +895,20 @@ def wheel_control(p: WheelParams, k, ts, tau_att, speed, mstate):
             p.gain,
             p.threshold,
             p.release,
-            p.torque_cap,
+            p.torque_cap_D,
         )
         mstate[..., MS_ACTIVE] = on.astype(float)
     elif p.management == MGMT_IMPULSE:
         tau_m, mstate = impulse_management(
-            h, p.target_D, mstate, p.threshold, p.release, p.torque_cap, p.off_periods, ts
+            h, p.target_D, mstate, p.threshold, p.release, p.torque_cap_D, p.off_periods, ts
         )
     else:
         tau_m = np.zeros(h.shape)
-    u_cmd, tau_thr = wheel_commands(p.mode, p.axes, p.pinv, u_prof, tau_att, tau_m)
+    u_cmd, tau_thr = wheel_commands(p.mode, p.axes_D, p.pinv_D, u_prof, tau_att, tau_m)
     u = motor_torque(u_cmd, speed, p.torque_limit, p.speed_limit)
-    u_open = u_prof + tau_m @ p.pinv.T
+    u_open = u_prof + tau_m @ p.pinv_D.T
     if p.mode == MODE_ATTITUDE:
-        tau_att_wheels = -(u - u_open) @ p.axes
+        tau_att_wheels = -(u - u_open) @ p.axes_D
     else:
         tau_att_wheels = np.zeros(tau_thr.shape)
     return u, tau_thr, tau_att_wheels, mstate
@@ -1029,7 +997,7 @@ def management_arrays(form, gain, threshold, release, target, cap, off_periods, 
 def management_kernel(p, h, ts, mstate):
     """:func:`management_arrays` with a bundle's settings."""
     return management_arrays(
-        p.management, p.gain, p.threshold, p.release, p.target_D, p.torque_cap, p.off_periods,
+        p.management, p.gain, p.threshold, p.release, p.target_D, p.torque_cap_D, p.off_periods,
         h, ts, mstate,
     )  # fmt: skip
 
@@ -1104,8 +1072,8 @@ def wheel_control_kernel(p, k, ts, tau_att, speed, mstate, u_out, work):
     the closed loop calls :func:`wheel_control_arrays`, which also returns the management torque.
     """
     thr, att, _ = wheel_control_arrays(
-        p.mode, p.axes, p.pinv, p.spin_inertia, p.torque_limit, p.speed_limit, p.management,
-        p.gain, p.threshold, p.release, p.target_D, p.torque_cap, p.off_periods, p.profile_rows,
+        p.mode, p.axes_D, p.pinv_D, p.spin_inertia, p.torque_limit, p.speed_limit, p.management,
+        p.gain, p.threshold, p.release, p.target_D, p.torque_cap_D, p.off_periods, p.profile_rows,
         p.table_step, p.table_torque, p.table_hold, p.dt, k, ts, tau_att, speed, mstate, u_out,
         work,
     )  # fmt: skip

@@ -34,10 +34,11 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
+from ..bundles.control import ControlParams  # noqa: F401
+from ..bundles.thrusters import ActuatorParams  # noqa: F401
 from ..core.air_system import (
     FAN_JET_CONTRACTION,
     FAN_THRUST_FACTOR,
-    AirSystemParams,
     nozzle_areas_arrays,
     open_fraction_value,
     operating_point_arrays,
@@ -48,7 +49,7 @@ from ..core.allocation import box_qp_kernel, redistribute_into, scale_into
 from ..core.control import pid_integrate, pid_update, reference_step
 from ..core.sources import N_SOURCES
 from ..core.thruster import ppoly_eval_lookup, valve_after
-from ..core.wheels import MODE_ATTITUDE, WheelParams, wheel_control_arrays, wheel_momentum_arrays
+from ..core.wheels import MODE_ATTITUDE, wheel_control_arrays, wheel_momentum_arrays
 from . import vec
 from .flyer import (
     StageLoads,
@@ -123,86 +124,6 @@ band, their lag, the thrust noise)."""
 def new_wheel_metrics() -> np.ndarray:
     """A zeroed wheel-metrics record (an array of one :data:`WHEEL_METRICS` element)."""
     return np.zeros(1, dtype=WHEEL_METRICS)
-
-
-class ActuatorParams(NamedTuple):
-    """The thrusters of one run (M of them), SI."""
-
-    positions_D: np.ndarray  # (M, 3) [m] relative to the geometric centre
-    directions_D: np.ndarray  # (M, 3)
-    wrench: np.ndarray  # (6, M) B about the CM
-    breaks: np.ndarray  # PCHIP breakpoints of nozzle A's force [m]
-    coef: np.ndarray  # PCHIP coefficients (4, N - 1)
-    inv_breaks: np.ndarray  # PCHIP of the inverse net curve: force [N] -> valve [m]
-    inv_coef: np.ndarray
-    inv1_breaks: np.ndarray  # PCHIP of the inverse of nozzle A alone (single nozzles)
-    inv1_coef: np.ndarray
-    single: np.ndarray  # (M,) bool: single nozzle (nozzle B blanked, pushes only)
-    travel: float  # [m]
-    neutral: np.ndarray  # (M,) [m] valve position with no thrust (closed for single nozzles)
-    calibration: np.ndarray  # (M,) [m] valve offset the servo does not know
-    size: np.ndarray  # (M,) nominal force scale the servo knows
-    gain_a: np.ndarray  # (M,) force scale of nozzle A: size times the plenum gain
-    gain_b: np.ndarray  # (M,) the same for nozzle B (0 for single nozzles)
-    scale: float  # rho / rho_ref
-    k_m: float  # [rad/s/V]
-    gear: float  # [m/rad]
-    v_sat: float  # [V]
-    v_deadband: float  # [V]
-    lag_weights: np.ndarray  # (8,) from core.thruster.lag_weights(dt, tau)
-    noise_on: bool
-    noise_fraction: float
-    gm_phi: float
-    gm_sigma: float
-    jitter: float  # [N] per nozzle
-    failed: np.ndarray  # (M,) bool: motor dead, valve stuck at neutral
-    f_min: np.ndarray  # (M,) [N] lower allocation bounds (0 for single nozzles)
-    f_max: np.ndarray  # (M,) [N] upper allocation bounds (0 for failed thrusters)
-    enabled: bool  # thrusters installed
-    lookup: np.ndarray  # (K + 1,) int64 uniform-grid index of breaks (core.thruster.ppoly_lookup)
-    inv_lookup: np.ndarray  # the same for inv_breaks
-    inv1_lookup: np.ndarray  # the same for inv1_breaks
-    plenum: bool  # forces from the air system's operating point (thrusters.model = "plenum")
-    rho: float  # [kg/m^3] cabin density, for the air system
-    air: AirSystemParams  # the fan-plenum-nozzle model (an inert one with the table model)
-
-
-class ControlParams(NamedTuple):
-    """Controller, servo, reference and sensor settings of one run."""
-
-    enabled: bool
-    ratio: int  # controller period / dt
-    ts: float  # [s] controller period
-    kp: np.ndarray  # (6,) x, y, z [N/m], then rx, ry, rz [N m/rad]
-    ki: np.ndarray  # (6,)
-    kd: np.ndarray  # (6,)
-    tf: np.ndarray  # (6,) [s] derivative filter time constants
-    tt: np.ndarray  # (6,) [s] anti-windup tracking time constants (0: none)
-    allocator: int  # index in ALLOCATORS
-    pinv: np.ndarray  # (M, 6) pseudo-inverse of the allocation map (failed columns zeroed)
-    alloc_wrench: np.ndarray  # (6, M) allocation map with failed columns zeroed
-    lift: np.ndarray  # (M,) null-space vector that pushes every single nozzle (or zeros)
-    alloc_weights: np.ndarray  # (6,) residual weights of the bounded least squares
-    drive: int  # index in DRIVES
-    servo_gain: float  # [V/m]
-    thesis_a: np.ndarray  # (2, 2) discrete T(s) state matrix
-    thesis_b: np.ndarray  # (2,)
-    thesis_c: np.ndarray  # (2,)
-    thesis_d: float
-    # reference: waypoints (time [s], position (3) [m]) with rest-to-rest profiles
-    wp_step: np.ndarray  # (W,) integer step at which each waypoint becomes the target
-    wp_target: np.ndarray  # (W, 3) [m]
-    shaped: bool  # shape the reference (True) or jump to the target (False)
-    accel_fraction: float  # share of the axis authority the profile may use
-    authority_F: np.ndarray  # (3,) [N] pure-force authority per axis
-    v_max: float  # [m/s]
-    settle_band: float  # [m]
-    # sensor
-    sensor_ratio: int
-    latency_steps: int
-    pos_noise: float  # [m]
-    att_noise: float  # [rad]
-    wheels: WheelParams  # the reaction wheels (W = 0: none), scenario.build.loop_wheel_params
 
 
 class LoopState(NamedTuple):
@@ -706,7 +627,7 @@ def closed_loop_kernel(
     alloc_b = c.alloc_wrench
     cm_offset = (p.cm_offset_D[0], p.cm_offset_D[1], p.cm_offset_D[2])
     jet_origin, jet_axis, jet_flux, jet_core, jet_a = (
-        p.jet_origin, p.jet_axis, p.jet_flux, p.jet_core, p.jet_a,
+        p.jet_origin_C, p.jet_axis_C, p.jet_flux, p.jet_core, p.jet_a,
     )  # fmt: skip
     jet_table = p.jet_table
     lat_row = min(c.latency_steps // c.sensor_ratio, meas_buf.shape[0] - 1)
@@ -757,15 +678,15 @@ def closed_loop_kernel(
     # reaction wheels (none: nw = 0 and every wheel branch is skipped)
     wp = c.wheels
     nw = wp.spin_inertia.size
-    w_axes, w_pinv, w_spin, w_mode = wp.axes, wp.pinv, wp.spin_inertia, wp.mode
-    w_tlim, w_slim, w_target, w_cap = wp.torque_limit, wp.speed_limit, wp.target_D, wp.torque_cap
+    w_axes, w_pinv, w_spin, w_mode = wp.axes_D, wp.pinv_D, wp.spin_inertia, wp.mode
+    w_tlim, w_slim, w_target, w_cap = wp.torque_limit, wp.speed_limit, wp.target_D, wp.torque_cap_D
     w_rows, w_tstep, w_ttorque = wp.profile_rows, wp.table_step, wp.table_torque
     wheel_speed, wheel_motor, wheel_mgmt = st.wheel_speed, st.wheel_motor, st.wheel_mgmt
     wheel_dump, wheel_peak = st.wheel_dump, st.wheel_peak
     wmet = st.wheel_metrics[0]
     w_prof = np.zeros(nw)
     wst = WheelStage(
-        w_axes, w_spin, wp.viscous, wp.coulomb, wp.smoothing, wp.inv_inertia_s, wheel_motor,
+        w_axes, w_spin, wp.viscous, wp.coulomb, wp.smoothing, wp.inv_inertia_s_D, wheel_motor,
         wheel_speed, np.zeros((4, nw)), False,
     )  # fmt: skip
     if record and nw > 0 and rec.wheel_speed.shape[1] < nw:
@@ -783,8 +704,8 @@ def closed_loop_kernel(
         # 2. controller: reference, six PID channels, allocation, anti-windup
         if c.enabled and k % c.ratio == 0:
             _advance_reference(
-                k, c.wp_step, c.wp_target, c.shaped, target, move_dir, ref, ref_next, integ,
-                c.accel_fraction, c.authority_F, p.mass, c.v_max, c.ts,
+                k, c.wp_step, c.wp_target_C, c.shaped, target, move_dir, ref, ref_next, integ,
+                c.accel_fraction, c.authority_force_D, p.mass, c.v_max, c.ts,
             )  # fmt: skip
             q_m = _pid_channels(
                 meas, ref, c.shaped, p.mass, c.kp, c.ki, c.kd, c.tf, c.ts, st.deriv, st.y_prev,
@@ -1018,7 +939,7 @@ def closed_loop_kernel(
             met.outside_field_steps += 1.0
             if met.first_outside_field < 0:
                 met.first_outside_field = k + 1
-        if check_step(x, r, p.box_min, p.box_max, st.fault, k, True) or (
+        if check_step(x, r, p.box_min_C, p.box_max_C, st.fault, k, True) or (
             has_field and stop_outside_field(x, p, st.fault, k)
         ):
             return

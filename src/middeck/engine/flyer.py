@@ -39,14 +39,15 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
+from ..bundles.flyer import NO_JET_TABLE, FlyerParams  # noqa: F401
 from ..core import sources as src
 from ..core.airfield import (
     OUTSIDE_STOP,
-    AirFieldParams,
     air_field_wrench_kernel,
     shell_outside_kernel,
 )
 from ..core.airjets import disc_intercept_kernel, heald_gain_kernel, tabulated_intercept_kernel
+from ..core.cabin_drag import cabin_drag_kernel
 from ..core.sources import N_SOURCES
 from ..core.wheels import (
     relative_rate_terms_arrays,
@@ -64,37 +65,6 @@ JET_MODELS = ("momentum", "heald1997")
 
 FAULT_NONE, FAULT_NONFINITE, FAULT_LEFT_CABIN, FAULT_LEFT_FIELD = 0, 1, 2, 3
 
-NO_JET_TABLE = np.zeros(0)
-NO_JET_TABLE.flags.writeable = False  # read-only, like the table, so both compile alike
-
-
-class FlyerParams(NamedTuple):
-    """Per-run free-flyer and cabin parameters, SI (see :mod:`middeck.scenario.build`)."""
-
-    mass: float
-    inertia: np.ndarray  # (3, 3) [kg m^2] in D
-    inv_inertia: np.ndarray  # (3, 3)
-    r_home_B: np.ndarray  # (3,) [m] home point relative to the host CM
-    cm_offset_D: np.ndarray  # (3,) [m] CM relative to the geometric (disc) centre
-    radius: float  # [m] jet disc radius
-    air_density: float  # [kg/m^3]
-    drag_cd_area: float  # [m^2] C_D A of the cabin-drag model
-    v_air_C: np.ndarray  # (3,) [m/s] uniform ventilation
-    jet_origin: np.ndarray  # (J, 3) [m]
-    jet_axis: np.ndarray  # (J, 3)
-    jet_flux: np.ndarray  # (J,) [N] momentum flux J0 (momentum) or rho A v_d^2 (heald)
-    jet_core: np.ndarray  # (J,) [m] core length a D
-    jet_a: np.ndarray  # (J,) turbulence factor
-    jet_model: int  # index into JET_MODELS
-    jet_stepped: bool
-    enabled: np.ndarray  # (N_SOURCES,) float 0/1 per source, registry order
-    box_min: np.ndarray  # (3,) [m] cabin box for the CM, in C
-    box_max: np.ndarray  # (3,)
-    air_field: AirFieldParams  # the air-field source's bundle (inert: no shell points)
-    jet_update: int = 0  # 0: every RK4 stage; 1: once per step, extrapolated to the stages
-    jet_fast: bool = False  # momentum jets from the tabulated intercept (accuracy "fast")
-    jet_table: np.ndarray = NO_JET_TABLE  # core.airjets.intercept_table().ravel() if jet_fast
-
 
 @nb.njit(cache=True, error_model="numpy")
 def jets_wrench(center, arm0, p):
@@ -108,8 +78,8 @@ def jets_wrench(center, arm0, p):
     return _jets_sum(
         center,
         arm0,
-        p.jet_origin,
-        p.jet_axis,
+        p.jet_origin_C,
+        p.jet_axis_C,
         p.jet_flux,
         p.jet_core,
         p.jet_a,
@@ -166,8 +136,8 @@ def jets_at(r, q, p):
         r,
         q,
         (p.cm_offset_D[0], p.cm_offset_D[1], p.cm_offset_D[2]),
-        p.jet_origin,
-        p.jet_axis,
+        p.jet_origin_C,
+        p.jet_axis_C,
         p.jet_flux,
         p.jet_core,
         p.jet_a,
@@ -241,7 +211,7 @@ def flyer_rhs(
     dr, dv, dq, t_sum = flyer_loads(
         r, v, q, w_dc, j, hs, p, f_thr_D, t_thr_D, f_jet_C, t_jet_C, src_force, src_torque, t
     )
-    return dr, dv, dq, vec.mat(p.inv_inertia, t_sum)
+    return dr, dv, dq, vec.mat(p.inv_inertia_D, t_sum)
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -253,7 +223,7 @@ def flyer_loads(
     ``I omega_DC_dot = T`` balances (the wheels' form divides by ``I_s`` instead)."""
     m = p.mass
     en = p.enabled
-    inertia = p.inertia
+    inertia = p.inertia_D
     w_b = vec.load(hs.omega_B[j])
     w_n = vec.load(hs.omega_nominal_B[j])
     a_dr = vec.load(hs.alpha_drag[j])
@@ -281,7 +251,7 @@ def flyer_loads(
     nominal = vec.sub(vec.scale(-2.0, vec.cross(w_n, v)), vec.cross(w_n, wnxR))
     f_oo = vec.scale(m, vec.add(tidal, nominal))
     v_rel = vec.sub(v, vec.load(p.v_air_C))
-    f_cab = vec.scale(-0.5 * p.air_density * p.drag_cd_area * vec.norm(v_rel), v_rel)
+    f_cab = cabin_drag_kernel(v_rel, p.air_density, p.drag_cd_area)
     # torques in D
     w_nd = vec.qrotate_inv(q, w_n)
     d_d = vec.qrotate_inv(q, d)
@@ -385,7 +355,7 @@ def flyer_wheel_rhs(
         )  # fmt: skip
         for i in range(speed_dot.size):
             speed_dot[i] = 0.0
-        return dr, dv, dq, vec.mat(p.inv_inertia, t_sum), tau_w
+        return dr, dv, dq, vec.mat(p.inv_inertia_D, t_sum), tau_w
     u_net = wh.work[3]
     rotor_torques_arrays(wh.viscous, wh.coulomb, wh.smoothing, wh.motor, speed, u_net)
     tau_w, beta = relative_rate_terms_arrays(
@@ -647,7 +617,7 @@ def drift_kernel(
                 r, v, q, w, d1, j, dt, hs, p, no_loads, scratch_f, scratch_t, k, wheels
             )
         _pack(state, r, v, q, w)
-        if check_step(state, r, p.box_min, p.box_max, fault, k, stop_on_exit):
+        if check_step(state, r, p.box_min_C, p.box_max_C, fault, k, stop_on_exit):
             return
         if stop_outside_field(state, p, fault, k):
             return

@@ -12,86 +12,18 @@ tabulated on the quarter-step grid ``m * dt / 4`` that the host's own RK4 stages
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import NamedTuple
 
 import numba as nb
 import numpy as np
 
+from ..bundles.host import AtmosphereConfig, HostConfig, HostKernelParams  # noqa: F401
 from ..core import atmosphere as atm
 from ..core import orbit as orb
 from . import vec
 
 ATTITUDE_MODES = ("lvlh", "lvlh_euler", "inertial")
 ROTATION_MODES = ("free_drift", "ideal_hold")
-
-
-@dataclass(frozen=True)
-class AtmosphereConfig:
-    """Density model settings; see :mod:`middeck.core.atmosphere`."""
-
-    model: str = "heald1997"
-    diurnal: str = "smooth"
-    diurnal_applies_to: str = "temperature"
-    diurnal_factors: tuple = atm.DIURNAL_TABLE_30DEG
-    reference_density: float = atm.HEALD_REFERENCE_DENSITY
-    epoch: str = "2000-01-01T00:00:00"
-    f107: float = 150.0
-    f107a: float = 150.0
-    ap: float = 15.0
-    sample_s: float = 10.0  # NRLMSIS grid [s]; 0 evaluates every half-step
-
-
-@dataclass(frozen=True)
-class HostConfig:
-    """Everything the host propagation needs, in SI. Built from a scenario by middeck.scenario.
-
-    Arrays are numpy; the dataclass is frozen and hashable by identity. Use :meth:`key` to group
-    equal hosts in a batch.
-    """
-
-    altitude_m: float
-    mean_motion: float
-    earth_radius: float
-    beta: float
-    noon_time: float
-    phase_of_year: float
-    inclination: float
-    arg_latitude0: float
-    corotating_atmosphere: bool
-    atmosphere: AtmosphereConfig
-    attitude_mode: str
-    dcm_BO0: np.ndarray
-    rotation: str
-    mass: float
-    inertia_B: np.ndarray
-    r_cp_B: np.ndarray
-    normals_B: np.ndarray
-    areas: np.ndarray
-    drag_cd: np.ndarray
-    solar_k: np.ndarray
-    specular: np.ndarray
-    diffuse: np.ndarray
-    srp_model: str = "heald1997"
-    drag_on: bool = True
-    srp_on: bool = True
-    gg_on: bool = True
-    solar_constant: float = 1358.0
-
-    @property
-    def radius(self) -> float:
-        return self.earth_radius + self.altitude_m
-
-    def key(self) -> bytes:
-        """A byte string equal for hosts that give identical propagation."""
-        parts = []
-        for name in self.__dataclass_fields__:
-            v = getattr(self, name)
-            if isinstance(v, np.ndarray):  # shape and type too: equal bytes can differ in both
-                parts.append(f"{v.dtype.str}{v.shape}".encode() + v.tobytes())
-            else:
-                parts.append(repr(v).encode())
-        return b"|".join(parts)
 
 
 class HostDiagnostics(NamedTuple):
@@ -204,28 +136,6 @@ def _o_to_i(c, s, v):
     return (c * v[0] - s * v[2], v[1], s * v[0] + c * v[2])
 
 
-class HostKernelParams(NamedTuple):
-    """The constants of the host kernel, SI (built by :func:`propagate_host`)."""
-
-    n: float  # [rad/s] mean motion
-    pressure: float  # [N/m^2] solar pressure
-    mass: float  # [kg]
-    inertia: np.ndarray  # (3, 3) [kg m^2]
-    inv_inertia: np.ndarray  # (3, 3)
-    r_cp: np.ndarray  # (3,) [m] CP relative to the CM, in B
-    normals: np.ndarray  # (K, 3) outward surface normals in B
-    cd_area: np.ndarray  # (K,) [m^2] C_D times area
-    k_area: np.ndarray  # (K,) [m^2] K times area (plain areas in flat-plate mode)
-    specular: np.ndarray  # (K,)
-    diffuse: np.ndarray  # (K,)
-    srp_flat: bool  # flat-plate SRP instead of the thesis K S model
-    drag_on: bool
-    srp_on: bool
-    gg_on: bool
-    inertial: bool  # inertial hold (no orbital rate)
-    free_drift: bool  # integrate the rotation (else hold the nominal attitude)
-
-
 @nb.njit(cache=True, inline="always")
 def _mat3(m, v):
     """``m @ v`` for a (3, 3) tuple of tuples m, in :func:`vec.mat`'s order of operations."""
@@ -336,7 +246,7 @@ def host_kernel(state, m0, n_steps, h, rho, lit, sun_O, vrel_O, p, diag, quat):
     """
     # the parameters and outputs the loop uses, bound once (no tuple passed per call)
     n, pressure, mass = p.n, p.pressure, p.mass
-    mi, mv = p.inertia, p.inv_inertia
+    mi, mv = p.inertia_B, p.inv_inertia_B
     inertia = (
         (mi[0, 0], mi[0, 1], mi[0, 2]),
         (mi[1, 0], mi[1, 1], mi[1, 2]),
@@ -347,11 +257,11 @@ def host_kernel(state, m0, n_steps, h, rho, lit, sun_O, vrel_O, p, diag, quat):
         (mv[1, 0], mv[1, 1], mv[1, 2]),
         (mv[2, 0], mv[2, 1], mv[2, 2]),
     )
-    r_cp = (p.r_cp[0], p.r_cp[1], p.r_cp[2])
-    surf = np.empty((p.normals.shape[0], 7))
+    r_cp = (p.r_cp_B[0], p.r_cp_B[1], p.r_cp_B[2])
+    surf = np.empty((p.normals_B.shape[0], 7))
     for k in range(surf.shape[0]):
         for c in range(3):
-            surf[k, c] = p.normals[k, c]
+            surf[k, c] = p.normals_B[k, c]
         surf[k, 3] = p.cd_area[k]
         surf[k, 4] = p.k_area[k]
         surf[k, 5] = p.specular[k]
@@ -492,10 +402,10 @@ def propagate_host(
         n=float(config.mean_motion),
         pressure=pressure,
         mass=float(config.mass),
-        inertia=inertia,
-        inv_inertia=np.linalg.inv(inertia),
-        r_cp=np.asarray(config.r_cp_B, dtype=float),
-        normals=np.ascontiguousarray(config.normals_B, dtype=float),
+        inertia_B=inertia,
+        inv_inertia_B=np.linalg.inv(inertia),
+        r_cp_B=np.asarray(config.r_cp_B, dtype=float),
+        normals_B=np.ascontiguousarray(config.normals_B, dtype=float),
         cd_area=np.asarray(config.drag_cd * config.areas, dtype=float),
         k_area=np.asarray(k_area, dtype=float),
         specular=np.asarray(config.specular, dtype=float),

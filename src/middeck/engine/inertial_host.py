@@ -58,6 +58,7 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
+from ..bundles.host import InertialHostParams
 from ..core import constants as const
 from . import vec
 from .flyer import _pack
@@ -87,23 +88,6 @@ class InertialHostSeries(NamedTuple):
     state: np.ndarray
 
 
-class InertialHostParams(NamedTuple):
-    """The constants of :func:`inertial_host_kernel`, SI."""
-
-    mu: float  # [m^3/s^2]
-    mass: float  # [kg]
-    inertia: np.ndarray  # (3, 3) [kg m^2] about the CM, in B
-    inv_inertia: np.ndarray  # (3, 3)
-    r_cp: np.ndarray  # (3,) [m] CP relative to the CM, in B
-    normals: np.ndarray  # (K, 3) outward facet normals in B
-    cd_area: np.ndarray  # (K,) [m^2] C_D times area
-    base_density: float  # [kg/m^3] rho0 exp(h0 / H), the density at zero altitude
-    scale_height: float  # [m]
-    earth_radius: float  # [m]
-    drag_on: bool
-    gg_on: bool
-
-
 @nb.njit(cache=True, inline="always")
 def _loads(r, v, q, rho, p):
     """Drag force in B [N], drag torque [N m], gravity-gradient torque [N m] at one state."""
@@ -114,19 +98,19 @@ def _loads(r, v, q, rho, p):
         if speed > 1e-12:
             v_hat = vec.scale(1.0 / speed, v_B)
             area = 0.0
-            nrm = p.normals
+            nrm = p.normals_B
             for k in range(nrm.shape[0]):
                 c = nrm[k, 0] * v_hat[0] + nrm[k, 1] * v_hat[1] + nrm[k, 2] * v_hat[2]
                 if c > 0.0:
                     area += p.cd_area[k] * c
             f_drag = vec.scale(-0.5 * rho * speed * speed * area, v_hat)
-    t_drag = vec.cross(p.r_cp, f_drag)
+    t_drag = vec.cross(p.r_cp_B, f_drag)
     t_gg = (0.0, 0.0, 0.0)
     if p.gg_on:
         rmag = vec.norm(r)
         r_hat = vec.qrotate_inv(q, vec.scale(1.0 / rmag, r))
         t_gg = vec.scale(
-            3.0 * p.mu / (rmag * rmag * rmag), vec.cross(r_hat, vec.mat(p.inertia, r_hat))
+            3.0 * p.mu / (rmag * rmag * rmag), vec.cross(r_hat, vec.mat(p.inertia_B, r_hat))
         )
     return f_drag, t_drag, t_gg
 
@@ -138,8 +122,8 @@ def _rhs(r, v, q, w, rho, p):
     rmag = vec.norm(r)
     g = vec.scale(-p.mu / (rmag * rmag * rmag), r)
     a = vec.add(g, vec.qrotate(q, vec.scale(1.0 / p.mass, f_drag)))
-    torque = vec.sub(vec.add(t_gg, t_drag), vec.cross(w, vec.mat(p.inertia, w)))
-    return v, a, vec.qdot(q, w), vec.mat(p.inv_inertia, torque), f_drag, t_drag, t_gg
+    torque = vec.sub(vec.add(t_gg, t_drag), vec.cross(w, vec.mat(p.inertia_B, w)))
+    return v, a, vec.qdot(q, w), vec.mat(p.inv_inertia_B, torque), f_drag, t_drag, t_gg
 
 
 @nb.njit(cache=True, inline="always")
@@ -311,10 +295,10 @@ def propagate_inertial_host(
     params = InertialHostParams(
         mu=float(mu),
         mass=float(config.mass),
-        inertia=inertia,
-        inv_inertia=np.linalg.inv(inertia),
-        r_cp=np.asarray(config.r_cp_B, dtype=float),
-        normals=np.ascontiguousarray(config.normals_B, dtype=float),
+        inertia_B=inertia,
+        inv_inertia_B=np.linalg.inv(inertia),
+        r_cp_B=np.asarray(config.r_cp_B, dtype=float),
+        normals_B=np.ascontiguousarray(config.normals_B, dtype=float),
         cd_area=np.asarray(config.drag_cd, dtype=float) * np.asarray(config.areas, dtype=float),
         base_density=rho0 * math.exp(h0 / scale_height),
         scale_height=scale_height,

@@ -14,7 +14,9 @@ from .style import AXIS_COLORS, escape_text, plt, tidy_signal_axis
 def thruster_curve_figure(scenario):
     """The scenario's thrust curve: the T-nozzle figure, or one curve per single-nozzle size."""
     fc = scenario.thrusters.force_curve
-    curve = fc.curve()
+    from .. import params
+
+    curve = params.force_curve(fc)
     units = scenario.thrusters.units
     if all(u.kind == "t_nozzle" for u in units):
         return force_curve_figure(
@@ -169,7 +171,7 @@ def write_run_figures(ds, scenario, folder: str | Path, companion=None) -> list[
 
     Among them the cabin views ``cabin_top.png`` and ``cabin_side.png`` with the run's path.
     """
-    from ..scenario import build
+    from .. import params
     from ..sim.requirements import bang_bang_time
     from .cabin import dataset_path, write_cabin_figures
 
@@ -187,7 +189,7 @@ def write_run_figures(ds, scenario, folder: str | Path, companion=None) -> list[
             runs, labels = [companion[1], ds], [companion[0], "with PID (this run)"]
         dist = abs(float(step.split("=")[1].split(",")[0]))
         limit = bang_bang_time(
-            dist, build.axis_authority(scenario)["xyz".index(axis)], scenario.freeflyer.mass_kg
+            dist, params.axis_authority(scenario)["xyz".index(axis)], scenario.freeflyer.mass_kg
         )
         paths.append(folder / "step_response.png")
         save_figure(paths[-1], step_figure(runs, labels, axis, limit_s=limit))

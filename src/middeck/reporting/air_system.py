@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import params
 from ..core import air_system as air
 from ..core.constants import CM
 from ..plots.style import plt
@@ -76,7 +77,7 @@ def thrust_figure(scenario, p, rho, fixed):
         ax.plot(x / CM, tb * 1e3, color="#dd8452", lw=1.6, label=f"model: {name} nozzle B")
         ax.plot(x / CM, (ta - tb) * 1e3, color="k", lw=1.6, label=f"model: {name} net")
     fc = scenario.thrusters.force_curve
-    curve = fc.curve()
+    curve = params.force_curve(fc)
     scale = scenario.cabin.density / scenario.cabin.reference_density_kg_m3
     scale *= scenario.thrusters.units[0].force_scale
     fa, fb = curve.nozzle_forces(x)
@@ -103,12 +104,11 @@ AXES6 = ("force x", "force y", "force z", "torque x", "torque y", "torque z")
 def air_system_part(scenario, figs: dict, png) -> dict | None:
     """The template's ``air_system`` dict (None without ``[thrusters.air_system]``); adds the
     figures ``air_curves`` and ``air_thrust`` to ``figs`` through ``png``."""
-    from ..scenario import build
 
     if scenario.thrusters.air_system is None:
         return None
-    p = build.air_system_params(scenario)
-    fixed = build.failed_valve_positions(scenario)
+    p = params.air_system_params(scenario)
+    fixed = params.failed_valve_positions(scenario)
     if scenario.thrusters.model != "plenum":
         fixed = np.full(fixed.size, np.nan)  # the table model keeps failed valves at neutral
     cases = []
@@ -137,7 +137,7 @@ def air_system_part(scenario, figs: dict, png) -> dict | None:
                 "full_on_mN": float(f1) * 1e3,
             }
         )
-    attained = build.authority_attained(scenario)
+    attained = params.authority_attained(scenario)
     return {
         "model": scenario.thrusters.model,
         "not_attained": [a for a, ok in zip(AXES6, attained, strict=True) if not ok],

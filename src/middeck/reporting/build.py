@@ -216,11 +216,11 @@ def build_report(
     """
     from jinja2 import Environment, PackageLoader, select_autoescape
 
+    from .. import params
     from ..io.atomic import write_text
     from ..plots.cabin import cabin_figure, cabin_scene, dataset_path
     from ..plots.run import hold_figure, step_figure, thruster_curve_figure
     from ..plots.survey import source_figure
-    from ..scenario import build
     from ..sim import requirements
     from ..sim.requirements import bang_bang_time
     from ..sim.run import parse_step, simulate, summary_of, without_pid
@@ -373,8 +373,8 @@ def build_report(
 
         # actuators and control
         figs["curve"] = _png(thruster_curve_figure(scenario))
-        b = build.allocation_map(scenario)
-        f_lo, f_hi = build.thruster_bounds(scenario)
+        b = params.allocation_map(scenario)
+        f_lo, f_hi = params.thruster_bounds(scenario)
         figs["envelope"] = _png(
             rf.authority_envelope(
                 b, f_hi, np.asarray(hold["peak_disturbance"]["force_N"]), f_min=f_lo
@@ -704,11 +704,11 @@ def _air_field_part(scenario, env, peaks, hold_ds, step_ds, auth, figs, rf) -> d
     """The air field's figures (a speed slice with the paths; its force at home) and its share
     of the disturbance budget: of the peak total at home, of the hold's RMS total, of the
     smallest force authority."""
+    from .. import params
     from ..plots.survey import source_figure
-    from ..scenario import build
     from ..sim.run import summary_of
 
-    field = build.air_field_params(scenario, scenario.simulation.duration_s)
+    field = params.air_field_params(scenario, scenario.simulation.duration_s)
     paths = [("hold", hold_ds.position.values), ("step", step_ds.position.values)]
     box = scenario.cabin.box_min_C_m, scenario.cabin.box_max_C_m
     figs["air_field_slice"] = _png(rf.air_field_slice(field, *box, paths))
@@ -722,7 +722,7 @@ def _air_field_part(scenario, env, peaks, hold_ds, step_ds, auth, figs, rf) -> d
     return {
         "file": af.file,
         "combine": af.combine,
-        "superseded": ", ".join(build.air_field_supersedes(scenario)) or "none",
+        "superseded": ", ".join(params.air_field_supersedes(scenario)) or "none",
         "peak_N": peak,
         "peak_torque_Nm": peaks["peak_torque_Nm"]["air_field"],
         "share_of_peak_total": peak / total if total > 0 else None,

@@ -22,10 +22,11 @@ from pydantic import (
     model_validator,
 )
 
-from ..core import atmosphere as _atm
-from ..core.thruster import TABLE_D7_G as _TABLE_D7
-from ..core.thruster import TABLE_D10_CM as _TABLE_CM
-from ..core.thruster import TABLE_D10_G as _TABLE_G
+from ..data.thesis import DICE_THRUSTERS
+from ..data.thesis import DIURNAL_TABLE_30DEG as _DIURNAL
+from ..data.thesis import TABLE_D7_G as _TABLE_D7
+from ..data.thesis import TABLE_D10_CM as _TABLE_CM
+from ..data.thesis import TABLE_D10_G as _TABLE_G
 
 Float = Annotated[float, Strict()]
 """A number: TOML integers and floats, never booleans or strings."""
@@ -487,7 +488,7 @@ class AtmosphereSettings(Section):
         "temperature", description="diurnal factor on T (thesis code) or on rho (eq. 2.19)"
     )
     diurnal_factors: list[Annotated[Float, Field(gt=0.5, lt=2.0)]] = Field(
-        default_factory=lambda: list(_atm.DIURNAL_TABLE_30DEG),
+        default_factory=lambda: list(_DIURNAL),
         min_length=24,
         max_length=24,
         description="Table 2.2 factors at local solar hours 0-23",
@@ -641,10 +642,6 @@ class AirJetSettings(Toggle):
                 raise _KeyedError(f"fans_on[{i}]", f"unknown fan {n!r}; allowed: {fan_names}")
         return self
 
-    def active_jets(self) -> list[Jet]:
-        on = set(self.fans_on)
-        return [f for f in self.fans if f.name in on] + list(self.extra_jets)
-
 
 # --------------------------------------------------------------------------- air field (issue 15)
 class AirFieldFrame(Section):
@@ -787,6 +784,10 @@ class _KeyedError(ValueError):
         super().__init__(f"@{key}@ {message}")
 
 
+KeyedError = _KeyedError
+"""The public name, for the checks that :mod:`middeck.scenario.checks` runs (full key paths)."""
+
+
 # --------------------------------------------------------------------------- thrusters
 class Thruster(Section):
     """One T-nozzle thruster of the free-flyer."""
@@ -820,17 +821,7 @@ class Thruster(Section):
 
 
 def _thesis_thrusters() -> list[Thruster]:
-    from ..core.allocation import thesis_geometry
-
-    pos, dirs, names = thesis_geometry()
-    return [
-        Thruster(
-            name=n,
-            position_D_cm=tuple(round(float(x), 10) for x in p * 100),
-            direction_D=tuple(float(x) for x in d),
-        )
-        for p, d, n in zip(pos, dirs, names, strict=True)
-    ]
+    return [Thruster(name=n, position_D_cm=p, direction_D=d) for n, p, d in DICE_THRUSTERS]
 
 
 MIN_VALVE_STEP_CM = 1e-3
@@ -880,20 +871,12 @@ class ForceCurveSettings(Section):
         n = len(self.force_a_N) if self.force_a_N is not None else len(self.reading_g)
         if len(self.valve_position_cm) != n:
             raise _KeyedError("reading_g", "must have one reading per valve position")
-        try:
-            self.curve()
-        except ValueError as exc:
-            raise _KeyedError("reading_g", str(exc)) from None
-        return self
+        return self  # the curve itself is checked by its builder (middeck.params.checks)
 
-    def curve(self):
-        from ..core.thruster import ForceCurve, reading_to_newton
-
-        if self.force_a_N is not None:
-            force = np.asarray(self.force_a_N, dtype=float)
-        else:
-            force = reading_to_newton(self.reading_g, self.g_m_s2, self.reflection_factor)
-        return ForceCurve(np.asarray(self.valve_position_cm) * 0.01, force)
+    @property
+    def travel_m(self) -> float:
+        """[m] full valve travel (the last table position)."""
+        return float(np.asarray(self.valve_position_cm)[-1] * 0.01)
 
 
 class MotorSettings(Section):
@@ -972,33 +955,6 @@ class FanSettings(Section):
     motor: FanMotorSettings | None = Field(None, description="speed-torque line (optional)")
     source: Str = Field("", description="where the fan data are from")
 
-    def fan_curve(self):
-        """The :class:`~middeck.core.air_system.FanCurve` (ValueError if it is not one)."""
-        from ..core.air_system import FanCurve
-
-        if self.curve == "table":
-            if self.flow_m3_s is None or self.pressure_Pa is None:
-                raise _KeyedError("flow_m3_s", "a table curve needs flow_m3_s and pressure_Pa")
-            return FanCurve.table(self.flow_m3_s, self.pressure_Pa, self.source)
-        if self.pressure_scale_Pa is None or self.flow_scale_m3_s is None:
-            raise _KeyedError(
-                "pressure_scale_Pa",
-                "a polynomial curve needs pressure_scale_Pa and flow_scale_m3_s",
-            )
-        return FanCurve.polynomial(
-            self.coefficients, self.pressure_scale_Pa, self.flow_scale_m3_s, self.x_max, self.source
-        )
-
-    @model_validator(mode="after")
-    def _curve(self):
-        try:
-            self.fan_curve()
-        except _KeyedError:
-            raise
-        except ValueError as exc:
-            raise _KeyedError("curve", str(exc)) from None
-        return self
-
 
 class ValveLawSettings(Section):
     """Open share of nozzle A against valve position; nozzle B mirrors it on a T-nozzle."""
@@ -1034,23 +990,6 @@ class ValveLawSettings(Section):
         if self.kind == "table":
             return self.valve_position_cm[-1] * 0.01
         return self.travel_cm * 0.01
-
-    def law(self) -> tuple:
-        """The ``valve`` argument of :func:`middeck.core.air_system.make_params` (SI)."""
-        if self.kind == "wedge":
-            closed = (self.closed_cm if self.closed_cm is not None else self.travel_cm) * 0.01
-            return ("wedge", closed, self.exponent, self.gap_ratio, self.travel_m)
-        if self.kind == "flap":
-            tmin, tmax = math.radians(self.min_angle_deg), math.radians(self.max_angle_deg)
-            return (
-                "flap",
-                self.intake_height_m,
-                self.flap_length_m,
-                tmin,
-                tmax - tmin,
-                self.radians_per_cm * 100.0,
-            )
-        return ("table", np.asarray(self.valve_position_cm) * 0.01, self.open_fraction)
 
     @model_validator(mode="after")
     def _law(self):
@@ -1216,31 +1155,19 @@ class Thrusters(Section):
         a = self.air_system
         if a is not None:
             a.check(self.units)
-            travel = self.force_curve.curve().travel
+            travel = self.force_curve.travel_m
             if abs(a.valve.travel_m - travel) > 1e-4 * travel:
                 raise _KeyedError(
                     "air_system.valve",
                     f"valve travel {a.valve.travel_m * 100:.6g} cm differs from the force "
                     f"curve's {travel * 100:.6g} cm",
                 )
-        if self.model == "plenum":
-            if a is None:
-                raise _KeyedError("air_system", "required when thrusters.model = 'plenum'")
-            from ..core.air_system import MAX_CORNER_THRUSTERS
-
-            working = len(self.units) - len(set(self.failed))
-            if working > MAX_CORNER_THRUSTERS:
-                raise _KeyedError(
-                    "model",
-                    f"'plenum' takes at most {MAX_CORNER_THRUSTERS} working thrusters (the "
-                    f"runaway enumerates their valve corners); this design has {working}",
-                )
+        if self.model == "plenum" and a is None:
+            raise _KeyedError("air_system", "required when thrusters.model = 'plenum'")
         return self
 
     @model_validator(mode="after")
     def _check(self):
-        from ..core.allocation import RankDeficientGeometry, wrench_matrix
-
         names = [u.name for u in self.units]
         if len(set(names)) != len(names):
             raise _KeyedError("units", "thruster names must be unique")
@@ -1253,26 +1180,7 @@ class Thrusters(Section):
             )
         if any(r <= 0 for r in self.plenum_readings_g):
             raise _KeyedError("plenum_readings_g", "readings must be > 0")
-        try:
-            b = wrench_matrix(
-                [np.asarray(u.position_D_cm) * 0.01 for u in self.units],
-                [u.direction_D for u in self.units],
-            )
-        except RankDeficientGeometry as exc:
-            raise _KeyedError("units", str(exc)) from None
-        single = np.array([u.kind == "single" for u in self.units])
-        if single.any():
-            from ..core.allocation import lift_vector
-
-            hi = np.ones(len(self.units))
-            _, t = lift_vector(b, hi, np.where(single, 0.0, -hi))
-            if t <= 0.0:
-                raise _KeyedError(
-                    "units",
-                    "the single nozzles cannot balance each other: with every thruster "
-                    "working, some force or torque is out of reach (add opposing nozzles)",
-                )
-        return self
+        return self  # the geometry is checked by its builder (middeck.params.checks)
 
 
 class Allocation(Section):
@@ -1831,6 +1739,13 @@ class Scenario(Section):
         lat = self.sensor.latency_s / dt
         if abs(lat - round(lat)) > 1e-6:
             raise _KeyedError("sensor.latency_s", f"must be a whole number of steps (dt_s = {dt})")
+        return self
+
+    @model_validator(mode="after")
+    def _models(self):
+        from .checks import run
+
+        run(self)
         return self
 
     def with_overrides(self, overrides: dict) -> Scenario:

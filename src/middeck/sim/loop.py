@@ -6,12 +6,12 @@ import math
 
 import numpy as np
 
+from .. import params
 from ..core.air_system import corner_forces
 from ..core.thruster import ppoly_eval
 from ..core.wheels import initial_management_state
 from ..engine import closed_loop as cl
 from ..engine.flyer import FAULT_NONE, initial_flyer_state
-from ..scenario import build
 from ..scenario.schema import Scenario
 from . import requirements as rq
 
@@ -83,7 +83,7 @@ def run_summary(scenario: Scenario, st, step, ctl, dt, static=None) -> dict:
     met = st.metrics[0]
     if static is None:
         static = {
-            "authority": build.axis_authority(scenario),
+            "authority": params.axis_authority(scenario),
             "runaway": rq.runaway(scenario),
             "speed_limit_m_s": rq.speed_limit(scenario),
             "air_system": rq.air_system(scenario),
@@ -157,11 +157,11 @@ def wheel_summary(scenario: Scenario, st, ctl) -> dict:
     wm = st.wheel_metrics[0]
     p = ctl.wheels
     hold = np.asarray(wm["peak_hold_torque"], dtype=float)
-    budget = build.wheel_budget(scenario, hold)
+    budget = params.wheel_budget(scenario, hold)
     periods = float(wm["periods"])
     return {
         "names": [u.name for u in scenario.wheels.units],
-        "axes_D": p.axes.tolist(),
+        "axes_D": p.axes_D.tolist(),
         "mode": scenario.wheels.mode,
         "management": scenario.wheels.management.form,
         "speed_limit_rad_s": p.speed_limit.tolist(),

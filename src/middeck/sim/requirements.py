@@ -16,10 +16,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import params
 from ..core import requirements as rq
 from ..core.air_system import runaway_corner
 from ..core.allocation import runaway_force
-from ..scenario import build
 from ..scenario.schema import Scenario
 
 AXES = ("x", "y", "z")
@@ -120,14 +120,14 @@ def runaway(scenario: Scenario) -> dict:
     where it stuck), each corner with its own operating point, by enumeration
     (:func:`middeck.core.air_system.runaway_corner`); ``worst_valves_m`` gives that corner.
     """
-    _, dirs, _, _ = build.thruster_geometry(scenario)
+    _, dirs, _, _ = params.thruster_geometry(scenario)
     extra = {}
     if scenario.thrusters.model == "plenum":
-        lim = build.plenum_limits(scenario)
+        lim = params.plenum_limits(scenario)
         f, x = runaway_corner(lim["params"], lim["rho"], dirs, lim["fixed"])
         extra["worst_valves_m"] = x.tolist()
     else:
-        lo, hi = build.thruster_bounds(scenario)
+        lo, hi = params.thruster_bounds(scenario)
         f = runaway_force(dirs, hi, lo)
     req = scenario.requirements
     energy = float(rq.impact_energy(f, req.runaway_distance_m))
@@ -152,12 +152,12 @@ def air_system(scenario: Scenario) -> dict | None:
     least flow, and with every valve at neutral the flow, plenum pressure and electrical power;
     the plenum pressure of the allocation's floor state (every valve most open);
     ``authority_attained`` (6,) whether each axis's authority came with valve positions checked
-    to give it (:func:`middeck.scenario.build.authority_attained`; False: the guaranteed box's
+    to give it (:func:`middeck.params.authority_attained`; False: the guaranteed box's
     value, which holds, without a valve set found for it).
     """
     if scenario.thrusters.model != "plenum":
         return None
-    lim = build.plenum_limits(scenario)
+    lim = params.plenum_limits(scenario)
     low, neutral, floor = lim["cooling"], lim["neutral"], lim["floor"]
     least = float(np.min(low.flow))
     limit = scenario.requirements.min_cooling_flow_m3_s
@@ -171,7 +171,7 @@ def air_system(scenario: Scenario) -> dict | None:
         "neutral_electrical_power_W": neutral.electrical_power.tolist(),
         "neutral_air_power_W": neutral.air_power.tolist(),
         "floor_plenum_pressure_Pa": floor.plenum_pressure.tolist(),
-        "authority_attained": [bool(v) for v in build.authority_attained(scenario)],
+        "authority_attained": [bool(v) for v in params.authority_attained(scenario)],
     }
 
 
@@ -202,7 +202,7 @@ def bang_bang_time(distance_m: float, authority_N: float, mass_kg: float) -> flo
 def step_limits(scenario: Scenario, axis: str, distance_m: float) -> tuple[float, float, float]:
     """(bang-bang time [s], settling limit [s], overshoot limit [m]) of a step along ``axis``."""
     req = scenario.requirements
-    auth = build.axis_authority(scenario)[AXES.index(axis)]
+    auth = params.axis_authority(scenario)[AXES.index(axis)]
     t_bb = bang_bang_time(distance_m, auth, scenario.freeflyer.mass_kg)
     return t_bb, req.step_settle_factor * t_bb, req.step_overshoot_fraction * abs(distance_m)
 

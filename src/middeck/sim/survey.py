@@ -11,6 +11,7 @@ import math
 import numpy as np
 import xarray as xr
 
+from .. import params
 from ..core import sources as src
 from ..core.rotations import rotvec_from_quat
 from ..engine.flyer import (
@@ -21,7 +22,6 @@ from ..engine.flyer import (
     initial_flyer_state,
 )
 from ..engine.host import propagate_host
-from ..scenario import build
 from ..scenario.schema import Scenario
 from .results import coords, provenance, scalar, vector
 
@@ -111,7 +111,7 @@ def survey(
 
     Reaction wheels, when enabled, are held at their initial speeds (a survey has no controller
     to drive them): the free-flyer feels their gyroscopic torque, which is not a disturbance
-    source and is in no ``torque_*`` variable (:func:`middeck.scenario.build.held_wheels`).
+    source and is in no ``torque_*`` variable (:func:`middeck.params.held_wheels`).
 
     Raises
     ------
@@ -127,17 +127,17 @@ def survey(
         scenario = scenario.with_overrides(overrides)
     dt = scenario.survey.dt_s
     steps = round(scenario.survey.duration_s / dt)
-    hs, _ = propagate_host(build.host_config(scenario), steps, dt)
-    params = build.flyer_params(scenario, steps * dt)
+    hs, _ = propagate_host(params.host_config(scenario), steps, dt)
+    fp = params.flyer_params(scenario, steps * dt)
     state = initial_flyer_state()
     rec = allocate_records(steps + 1)
     fault = np.array([FAULT_NONE, 0, -1], dtype=np.int64)
     hold = scenario.survey.trajectory == "home"
-    wheels = build.held_wheels(scenario)
+    wheels = params.held_wheels(scenario)
     if wheels is None:
-        drift_kernel(state, 0, steps, dt, hs, params, 1, rec, fault, False, hold)
+        drift_kernel(state, 0, steps, dt, hs, fp, 1, rec, fault, False, hold)
     else:
-        drift_kernel(state, 0, steps, dt, hs, params, 1, rec, fault, False, hold, wheels)
+        drift_kernel(state, 0, steps, dt, hs, fp, 1, rec, fault, False, hold, wheels)
     if fault[0] != FAULT_NONE:
         msg = fault_message(int(fault[0]), int(fault[1]), dt, state)
         raise SimulationFault(msg, fault[1] * dt, state.copy(), int(fault[0]))
@@ -145,7 +145,7 @@ def survey(
     ds.attrs["trajectory"] = scenario.survey.trajectory
     ds.attrs["left_cabin_time_s"] = float(fault[2] * dt) if fault[2] >= 0 else -1.0
     if scenario.disturbances.air_field.enabled:
-        ds.attrs.update(field_exit_attrs(rec, params.air_field, dt))
+        ds.attrs.update(field_exit_attrs(rec, fp.air_field, dt))
     return ds
 
 

@@ -340,7 +340,7 @@ def check_runs(spec: SweepSpec, base: dict) -> None:
 def _check_air_fields(spec: SweepSpec, base: dict, fixed: dict, model: Scenario) -> None:
     """Check the air field file(s) the runs read from their metadata, before any run (a FIFO or
     a device there would hang every worker; a malformed field would fail every run)."""
-    from ..scenario.build import check_air_field
+    from ..params import check_air_field
 
     check_air_field(model)
     for key in ("disturbances.air_field.file", "disturbances.air_field.enabled"):

@@ -199,10 +199,10 @@ def measured(point: Point) -> dict:
         part = "force" if i < 3 else "torque"
         put(key, holds, lambda r, i=i, part=part: r[2]["margin"][part][i % 3], False)
     if holds:
-        from ..scenario import build
+        from .. import params
 
-        lo, hi = build.thruster_bounds(point.scenario)
-        b = build.allocation_map(point.scenario)
+        lo, hi = params.thruster_bounds(point.scenario)
+        b = params.allocation_map(point.scenario)
 
         def lam(r):  # the smallest directional margin over the run (up to its stop)
             rec = r[5]

@@ -39,7 +39,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import params
 from ..core import sources as src
+from ..core.cabin_drag import cabin_drag_kernel
 from ..engine.flyer import (
     FAULT_NONE,
     allocate_records,
@@ -48,7 +50,7 @@ from ..engine.flyer import (
     jets_at,
 )
 from ..engine.host import propagate_host
-from ..scenario import build
+from ..params.memo import MEMO
 from ..scenario.errors import split_path
 from ..scenario.keys import touching
 from ..scenario.schema import Scenario
@@ -189,7 +191,7 @@ def directional_margin(b: np.ndarray, lo: np.ndarray, hi: np.ndarray, w: np.ndar
 
 
 AUTHORITY_READS = ("thrusters", "freeflyer", "requirements", "allocation", "cabin.density")
-"""What the thrusters' authority and runaway read (:func:`middeck.scenario.build.axis_authority`,
+"""What the thrusters' authority and runaway read (:func:`middeck.params.axis_authority`,
 :func:`middeck.sim.requirements.runaway`); both are proportional to the cabin air's density."""
 
 JETS = src.BY_NAME["air_jets"]
@@ -214,6 +216,20 @@ JET_READS = tuple(r for r in _reads([JETS]) if r != "cabin.density")
 """What the jets read besides the density, to which they are proportional (MODEL.md 13)."""
 CABIN_READS = _reads([CABIN_DRAG])
 AUTHORITY_KEY_READS = tuple(r for r in AUTHORITY_READS if r != "cabin.density")
+
+
+def _field_stamps(s: Scenario) -> str:
+    """The air field's file size and time (a rewritten file is read again)."""
+    import os
+
+    af = s.disturbances.air_field
+    if not af.enabled:
+        return ""
+    try:
+        st = os.stat(af.file)
+        return f"{st.st_size}|{st.st_mtime_ns}"
+    except OSError:
+        return "missing"
 
 
 class _Lazy:
@@ -259,10 +275,16 @@ class Screen:
         self.dt = float(dt_s)
         self.steps = max(1, round(base.simulation.duration_s / self.dt))
         self.optional_fans = tuple(optional_fans)
-        self._host: dict[tuple, tuple] = {}
-        self._jets: dict[tuple, tuple] = {}
-        self._auth: dict[tuple, tuple] = {}
-        self._dist: dict[tuple, tuple] = {}
+        # the parts go into the program's memo, under this base (and sampling) and the
+        # overrides that touch what each part reads
+        self.token = (
+            "screen",
+            self.base.model_dump_json(),
+            self.dt,
+            self.steps,
+            self.optional_fans,
+            _field_stamps(self.base),
+        )
         self.evaluations = 0
 
     def scenario(self, overrides: dict) -> Scenario:
@@ -272,92 +294,97 @@ class Screen:
     def host_part(self, overrides: dict) -> tuple[np.ndarray, np.ndarray]:
         """(t (T,), (T, 6)) the host's part at home: every enabled source but the jets and the
         cabin drag, from middeck's own kernel holding the free-flyer at home."""
-        key = touching(overrides, HOST_READS)
-        if key not in self._host:
-            if len(self._host) > 4096:
-                self._host.clear()
-            s = fast_apply(
-                self.scenario(overrides),
-                {
-                    "disturbances.air_jets.enabled": False,
-                    "disturbances.cabin_drag.enabled": False,
-                },
-            )
-            hs, _ = propagate_host(build.host_config(s), self.steps, self.dt)
-            params = build.flyer_params(s)
-            rec = allocate_records(self.steps + 1)
-            fault = np.array([FAULT_NONE, 0, -1], dtype=np.int64)
-            drift_kernel(
-                initial_flyer_state(),
-                0,
-                self.steps,
-                self.dt,
-                hs,
-                params,
-                1,
-                rec,
-                fault,
-                False,
-                True,
-            )
-            w = np.concatenate([rec.src_force.sum(axis=1), rec.src_torque.sum(axis=1)], axis=-1)
-            self._host[key] = (np.arange(self.steps + 1) * self.dt, w)
-        return self._host[key]
+        return MEMO.get(
+            (*self.token, "host", touching(overrides, HOST_READS)),
+            lambda: self._host_part(overrides),
+        )
+
+    def _host_part(self, overrides: dict) -> tuple[np.ndarray, np.ndarray]:
+        s = fast_apply(
+            self.scenario(overrides),
+            {
+                "disturbances.air_jets.enabled": False,
+                "disturbances.cabin_drag.enabled": False,
+            },
+        )
+        hs, _ = propagate_host(params.host_config(s), self.steps, self.dt)
+        fp = params.flyer_params(s)
+        rec = allocate_records(self.steps + 1)
+        fault = np.array([FAULT_NONE, 0, -1], dtype=np.int64)
+        drift_kernel(
+            initial_flyer_state(),
+            0,
+            self.steps,
+            self.dt,
+            hs,
+            fp,
+            1,
+            rec,
+            fault,
+            False,
+            True,
+        )
+        w = np.concatenate([rec.src_force.sum(axis=1), rec.src_torque.sum(axis=1)], axis=-1)
+        return (np.arange(self.steps + 1) * self.dt, w)
 
     def cabin_drag(self, s: Scenario) -> np.ndarray:
         """(6,) the drag of the ventilation on the free-flyer at rest (MODEL.md 11)."""
         if not s.disturbances.cabin_drag.enabled:
             return np.zeros(6)
         ff = s.freeflyer
-        v_rel = -np.asarray(s.cabin.ventilation_C_m_s, dtype=float)
-        f = -0.5 * s.cabin.density * ff.drag_cd * ff.cabin_drag_area * np.linalg.norm(v_rel) * v_rel
-        return np.concatenate([f, np.zeros(3)])
+        v_rel = tuple(0.0 - v for v in s.cabin.ventilation_C_m_s)  # at rest, as the kernel
+        f = cabin_drag_kernel(v_rel, s.cabin.density, ff.drag_cd * ff.cabin_drag_area)
+        return np.array([*f, 0.0, 0.0, 0.0])
 
     def jet_part(self, overrides: dict, s: Scenario) -> tuple[np.ndarray, np.ndarray, tuple]:
         """(fixed (6,), optional (F, 6), optional names) of the jets at home, at s's density."""
-        key = touching(overrides, JET_READS)
         rho = s.cabin.density
-        if key not in self._jets:
-            if len(self._jets) > 1024:
-                self._jets.clear()
-            jets = s.disturbances.air_jets
-            fixed = np.zeros(6)
-            optional = []
-            names = []
-            if jets.enabled:
-                known = {f.name for f in jets.fans}
-                opt = [n for n in self.optional_fans if n in known]
-                for name in opt:
-                    optional.append(self._jets_of(s, [name], False) / rho)
-                    names.append(name)
-                fixed_fans = [n for n in jets.fans_on if n not in opt]
-                fixed = self._jets_of(s, fixed_fans, True) / rho
-            self._jets[key] = (fixed, np.array(optional).reshape(-1, 6), tuple(names))
-        fixed, optional, names = self._jets[key]
+        fixed, optional, names = MEMO.get(
+            (*self.token, "jets", touching(overrides, JET_READS)),
+            lambda: self._jet_part(s, rho),
+        )
         return fixed * rho, optional * rho, names
+
+    def _jet_part(self, s: Scenario, rho: float):
+        jets = s.disturbances.air_jets
+        fixed = np.zeros(6)
+        optional = []
+        names = []
+        if jets.enabled:
+            known = {f.name for f in jets.fans}
+            opt = [n for n in self.optional_fans if n in known]
+            for name in opt:
+                optional.append(self._jets_of(s, [name], False) / rho)
+                names.append(name)
+            fixed_fans = [n for n in jets.fans_on if n not in opt]
+            fixed = self._jets_of(s, fixed_fans, True) / rho
+        return (fixed, np.array(optional).reshape(-1, 6), tuple(names))
 
     @staticmethod
     def _jets_of(s: Scenario, fans: list, extra: bool) -> np.ndarray:
         ov = {"disturbances.air_jets.fans_on": list(fans)}
         if not extra:
             ov["disturbances.air_jets.extra_jets"] = []
-        p = build.flyer_params(fast_apply(s, ov))
+        p = params.flyer_params(fast_apply(s, ov))
         f, t = jets_at((0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0), p)
         return np.array([*f, *t])
 
     def authority(self, overrides: dict, s: Scenario) -> tuple[np.ndarray, dict, tuple]:
         """(authority (6,), runaway dict, (B, lo, hi)) at s's density."""
-        key = touching(overrides, AUTHORITY_KEY_READS)
-        scale = s.cabin.density / s.cabin.reference_density_kg_m3
-        if key not in self._auth:
+        scale = params.density_ratio(s)
+
+        def at_reference():
             ref = fast_apply(s, {"cabin.pressure_psi": s.cabin.reference_pressure_psi})
-            lo, hi = build.thruster_bounds(ref)
-            self._auth[key] = (
-                build.axis_authority(ref),
+            lo, hi = params.thruster_bounds(ref)
+            return (
+                params.axis_authority(ref),
                 rq.runaway(ref),
-                (build.allocation_map(ref), lo, hi),
+                (params.allocation_map(ref), lo, hi),
             )
-        auth, run, (b, lo, hi) = self._auth[key]
+
+        auth, run, (b, lo, hi) = MEMO.get(
+            (*self.token, "authority", touching(overrides, AUTHORITY_KEY_READS)), at_reference
+        )
         energy = run["impact_energy_J"] * scale
         runaway = {
             **run,
@@ -377,15 +404,15 @@ class Screen:
             touching(overrides, JET_READS),
             touching(overrides, (*CABIN_READS, "cabin.density")),
         )
-        if key not in self._dist:
-            if len(self._dist) > 8192:
-                self._dist.clear()
+
+        def make():
             t, host = self.host_part(overrides)
             fixed, optional, names = self.jet_part(overrides, s)
             fixed = fixed + self.cabin_drag(s)
             case = Case(host, fixed, optional, names, np.zeros(6), {}, t)
-            self._dist[key] = (case, worst_peaks(case))
-        return self._dist[key]
+            return (case, worst_peaks(case))
+
+        return MEMO.get((*self.token, "disturbance", key), make)
 
     def case(self, overrides: dict) -> Case:
         """The screened case at a point given as overrides of the base."""
