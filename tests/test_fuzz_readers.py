@@ -9,6 +9,7 @@ repeatable; the slow tier draws more of them.
 import os
 import string
 
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -175,11 +176,11 @@ def test_force_tables_are_read_or_refused_in_one_line(header, rows, tmp_path_fac
     path = tmp_path_factory.mktemp("fuzz") / "t.csv"
     path.write_text(",".join(header) + "\n" + "".join(",".join(r) + "\n" for r in rows))
     try:
-        curve = read_csv_table(str(path), None, "--table")
+        x_m, force_n = read_csv_table(str(path), None, "--table")
     except ScenarioError as exc:
         assert "\n" not in exc.message and exc.key == "--table"
         return
-    assert curve.travel > 0
+    assert len(x_m) == len(force_n) and np.all(np.isfinite(x_m)) and np.all(np.isfinite(force_n))
 
 
 @pytest.mark.slow

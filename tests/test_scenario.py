@@ -176,7 +176,7 @@ def test_every_schema_field_is_documented_or_named_with_its_unit():
         if (
             isinstance(cls, type)
             and issubclass(cls, BaseModel)
-            and cls.__module__ == schema.__name__
+            and cls.__module__.startswith(schema.__name__)
         ):
             for fname, f in cls.model_fields.items():
                 if isinstance(f.annotation, type) and issubclass(f.annotation, BaseModel):

@@ -10,6 +10,7 @@ from middeck import params
 from middeck.core import thruster as th
 from middeck.core.constants import CM
 from middeck.core.sources import all_off
+from middeck.io.tables import force_table_from_csv
 from middeck.sim.run import simulate
 
 CURVE = th.ForceCurve.thesis()
@@ -95,7 +96,7 @@ def test_csv_table_and_fit(tmp_path):
     p = tmp_path / "table.csv"
     rows = "\n".join(f"{x},{g}" for x, g in zip(th.TABLE_D10_CM, th.TABLE_D10_G, strict=True))
     p.write_text("valve_position_cm,reading_g\n" + rows + "\n")
-    curve = th.read_force_csv(p)
+    curve = _read_force_csv(p)
     assert_allclose(curve.force_a_N, CURVE.force_a_N, rtol=1e-15)
     fit = curve.fit()
     assert abs(fit["full_on_N"] - 9.31e-3) < 5e-6 and fit["slope_N_per_cm"] < 0
@@ -206,3 +207,9 @@ def test_cabin_pressure_scales_the_thrust():
     f_lo, f_hi = params.thruster_bounds(lo)
     assert_allclose(f_hi, 9.31e-3 * 10.2 / 14.7, rtol=1e-3)
     assert_allclose(f_lo, -f_hi, rtol=0)  # T-nozzles push both ways
+
+
+def _read_force_csv(path):
+    """A ForceCurve from a CSV file (the table read as arrays by middeck.io.tables)."""
+    with open(path, newline="", encoding="utf-8") as f:
+        return th.ForceCurve(*force_table_from_csv(f))

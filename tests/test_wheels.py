@@ -20,6 +20,7 @@ import middeck
 from middeck import params
 from middeck.core import wheels as wh
 from middeck.core.allocation import authority_signed
+from middeck.io.tables import torque_table_from_csv
 from middeck.scenario.loader import ScenarioError, list_presets, load_scenario
 
 DICE_I = np.diag([0.0477, 0.00923, 0.00923])  # [kg m^2] MODEL.md section 12 (rotors locked)
@@ -322,7 +323,7 @@ def test_profile_sine_and_chirp_closed_forms_at_integer_steps():
 def test_profile_table_is_exact_at_knots_linear_between_and_zero_outside(tmp_path):
     path = tmp_path / "t.csv"
     path.write_text("time_s,RWz,RWx\n1.0,0.0,1e-4\n2.5,4e-4,0.0\n4.0,-2e-4,3e-4\n")
-    t, names, u = wh.read_torque_csv(path)
+    t, names, u = torque_table_from_csv(path.read_text())
     assert names == ["RWz", "RWx"] and u.shape == (3, 2)
     torque = np.zeros((3, 3))
     torque[:, 2], torque[:, 0] = u[:, 0], u[:, 1]

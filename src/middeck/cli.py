@@ -832,9 +832,14 @@ def cmd_verify(args):
 
 
 def cmd_fit_thruster(args):
+    from .core.thruster import ForceCurve
     from .scenario.loader import read_csv_table
 
-    curve = read_csv_table(args.csv, None, args.csv)
+    x_m, force_N = read_csv_table(args.csv, None, args.csv)
+    try:
+        curve = ForceCurve(x_m, force_N)
+    except ValueError as exc:
+        raise UsageError(f"{args.csv}: {exc}") from None
     f = curve.fit()
     _say(f"full-on net force   {f['full_on_N']:.4e} N")
     _say(f"mean net slope      {f['slope_N_per_cm']:.4e} N/cm")
@@ -895,35 +900,16 @@ def _starts_with(path: Path, header: str) -> bool:
         return False
 
 
-def _check_force_table(curve, key: str) -> None:
-    """A force table named on the command line, held to the scenario's bounds for one
-    (``thrusters.force_curve``: positions 0-100 cm at least 0.001 cm apart, forces 0-1000 N)."""
-    from pydantic import ValidationError
-
-    from .scenario.errors import ScenarioError, first_error
-    from .scenario.schema import ForceCurveSettings
-
-    data = {
-        "valve_position_cm": [float(v) * 100.0 for v in curve.position_m],
-        "force_a_N": [float(v) for v in curve.force_a_N],
-    }
-    try:
-        ForceCurveSettings.model_validate(data)
-    except ValidationError as exc:
-        err = first_error(exc, ForceCurveSettings, data)
-        raise ScenarioError(key, f"{err.key}: {err.message}") from None
-
-
 def cmd_fit_air_system(args):
     from .core import air_calibration as ac
 
     x = g = None
     if args.table is not None:
-        from .scenario.loader import read_csv_table
+        from .scenario.loader import check_force_table, read_csv_table
 
-        curve = read_csv_table(args.table, None, "--table")  # bounded read; ScenarioError
-        _check_force_table(curve, "--table")
-        x, g = curve.position_m, ac.reading_of(curve.force_a_N)
+        x_m, force_N = read_csv_table(args.table, None, "--table")  # bounded read
+        check_force_table(x_m, force_N, "--table")
+        x, g = x_m, ac.reading_of(force_N)
     out = None
     if args.toml is not None:
         from .io.outfile import OutputFile

@@ -699,41 +699,6 @@ def wheel_profile_kernel(p, k, out):
     profile_kernel(p.profile_rows, p.table_step, p.table_torque, p.table_hold, k, p.dt, out)
 
 
-def read_torque_csv(path) -> tuple[np.ndarray, list[str], np.ndarray]:
-    """A torque table from a CSV file; see :func:`torque_table_from_csv`."""
-    with open(path, newline="", encoding="utf-8") as f:
-        return torque_table_from_csv(f.read())
-
-
-def torque_table_from_csv(text: str) -> tuple[np.ndarray, list[str], np.ndarray]:
-    """A torque table from CSV text: a ``time_s`` column [s] and one column [N m] per wheel,
-    headed by the wheel's name.
-
-    Returns ``(time (N,), names, torque (N, len(names)))``.
-    """
-    import csv
-
-    rows = list(csv.DictReader(text.splitlines()))
-    if not rows:
-        raise ValueError("the CSV torque table is empty")
-    cols = [c.strip() for c in rows[0] if c is not None]
-    if "time_s" not in cols:
-        raise ValueError("the CSV needs a time_s column")
-    names = [c for c in cols if c != "time_s"]
-    if not names:
-        raise ValueError("the CSV needs one torque column per wheel, headed by its name")
-    try:
-        t = np.array([float(r["time_s"]) for r in rows])
-        u = np.array([[float(r[n]) for n in names] for r in rows])
-    except (TypeError, ValueError, KeyError) as exc:
-        raise ValueError(f"malformed CSV row: {exc}") from None
-    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(u))):
-        raise ValueError("the CSV holds a non-finite number")
-    if np.any(np.diff(t) <= 0):
-        raise ValueError("the CSV times must increase strictly")
-    return t, names, u
-
-
 # --------------------------------------------------------------------------- management (numpy)
 def cap_torque(torque, cap) -> np.ndarray:
     """Scale a torque (..., 3) down, keeping its direction, into the octahedron

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 TABLE_D10_CM = (0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0, 4.5, 5.0)
 """Valve positions [cm] of Table D.10 (bus full)."""
 
@@ -54,3 +56,12 @@ DICE_THRUSTERS = (
 tangential (``z x p_hat``, an assumption), F4-F6 at the same clusters along +z
 (:func:`middeck.core.allocation.thesis_geometry` computes the same from the clusters;
 ``tests/test_allocation.py`` checks that they agree)."""
+
+
+G0_FORCE_BALANCE = 9.8
+"""[m/s^2] the g the thesis's force balance readings were converted with."""
+
+
+def reading_to_newton(reading_g, g=G0_FORCE_BALANCE, reflection=0.5):
+    """Scale reading [g] to force [N]: ``reading * 1e-3 * g * reflection``."""
+    return np.asarray(reading_g, dtype=float) * 1e-3 * g * reflection

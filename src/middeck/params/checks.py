@@ -18,9 +18,12 @@ from .thrusters import fan_curve, force_curve
 
 @register
 def force_table(s: Scenario) -> None:
+    fc = s.thrusters.force_curve
     try:
-        force_curve(s.thrusters.force_curve)
+        force_curve(fc)
     except ValueError as exc:
+        if fc.source.startswith("CSV "):  # read from a table the scenario names (the loader)
+            raise KeyedError("thrusters.force_curve.csv", f"{fc.source[4:]}: {exc}") from None
         raise KeyedError("thrusters.force_curve.reading_g", str(exc)) from None
 
 

@@ -286,13 +286,14 @@ def _read_tables(data: dict, base_dir: Path | None) -> dict:
     if not isinstance(fc, dict) or fc.get("csv") is None:
         return data
     name = fc["csv"]
-    curve = _read_csv("thrusters.force_curve.csv", name, base_dir, None)
+    x_m, force_N = _read_csv("thrusters.force_curve.csv", name, base_dir, None)
+    check_force_table(x_m, force_N, "thrusters.force_curve.csv", _short(name))
     data = copy.deepcopy(data)
     fc = data["thrusters"]["force_curve"]
     fc.pop("csv")
     fc["source"] = f"CSV {name}"
-    fc["valve_position_cm"] = [float(x) * 100.0 for x in curve.position_m]
-    fc["force_a_N"] = [float(f) for f in curve.force_a_N]
+    fc["valve_position_cm"] = [float(x) * 100.0 for x in x_m]
+    fc["force_a_N"] = [float(f) for f in force_N]
     fc.pop("reading_g", None)
     return data
 
@@ -304,7 +305,7 @@ def _read_wheel_table(data: dict, base_dir: Path | None) -> dict:
     table = exp.get("table") if isinstance(exp, dict) else None
     if not isinstance(table, dict) or table.get("csv") is None:
         return data
-    from ..core.wheels import torque_table_from_csv
+    from ..io.tables import torque_table_from_csv
 
     name = table["csv"]
     t, names, u = _read_csv("wheels.experiment.table.csv", name, base_dir, torque_table_from_csv)
@@ -318,10 +319,34 @@ def _read_wheel_table(data: dict, base_dir: Path | None) -> dict:
     return data
 
 
+def check_force_table(x_m, force_N, key: str, shown: str = "") -> None:
+    """A force table read from a CSV file, held to the bounds of ``thrusters.force_curve``
+    (positions 0-100 cm at least 0.001 cm apart, forces 0-1000 N, at most 1000 rows): a
+    ScenarioError keyed ``key`` naming the entry and the bound."""
+    from pydantic import ValidationError
+
+    from .schema import ForceCurveSettings
+
+    data = {
+        "valve_position_cm": [float(v) * 100.0 for v in x_m],
+        "force_a_N": [float(v) for v in force_N],
+    }
+    try:
+        ForceCurveSettings.model_validate(data)
+    except ValidationError as exc:
+        err = first_error(exc, ForceCurveSettings, data)
+        m = re.match(r"(force_a_N|valve_position_cm)\[(\d+)\]", err.key)
+        column = "force" if err.key.startswith("force") else "valve position"
+        where = f"the {column} of row {int(m.group(2)) + 1}" if m else f"the {column}s"
+        prefix = f"{shown}: " if shown else ""
+        raise ScenarioError(key, f"{prefix}{where}: {err.message}") from None
+
+
 def read_csv_table(name: str, folder: Path | None, key: str, parse=None):
     """``parse(text)`` of the ``.csv`` table ``name`` (relative to ``folder``), or ScenarioError.
 
-    ``parse`` defaults to the force curve's :func:`middeck.core.thruster.force_curve_from_csv`.
+    ``parse`` defaults to the force table's :func:`middeck.io.tables.force_table_from_csv`
+    (``(valve position [m], force [N])``).
     The file is read with the bounds of :func:`middeck.io.read.read_text`; no error message shows
     what the file holds.
     """
@@ -330,10 +355,10 @@ def read_csv_table(name: str, folder: Path | None, key: str, parse=None):
 
     import numpy as np
 
-    from ..core.thruster import UnknownColumn, force_curve_from_csv
     from ..io.read import ReadError, read_text
+    from ..io.tables import UnknownColumn, force_table_from_csv
 
-    parse = force_curve_from_csv if parse is None else parse
+    parse = force_table_from_csv if parse is None else parse
     if "\0" in name:
         raise ScenarioError(key, f"cannot read {_short(name)!r}")
     path = os.path.realpath(name if folder is None else folder / name)
