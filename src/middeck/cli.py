@@ -503,10 +503,11 @@ def cmd_run(args):
 
 def run_verdict(summary: dict, scenario):
     """The verdict of one run: its requirement checks, and the cabin box if it left it."""
+    from .engine.flyer import FAULT_LEFT_CABIN, STATUS
     from .sim.requirements import Check, run_checks, verdict
 
     checks = run_checks(scenario, summary)
-    if summary.get("status") == "left the cabin":
+    if summary.get("status") == STATUS[FAULT_LEFT_CABIN]:
         checks.append(
             Check(
                 "station_kept",
@@ -526,6 +527,7 @@ def _strict(args, ok: bool) -> int:
 
 def format_run_summary(s: dict, scenario=None) -> str:
     """A few lines: the requirement checks of a run (:mod:`middeck.sim.requirements`)."""
+    from .engine.flyer import FAULT_LEFT_CABIN, STATUS
     from .sim.requirements import format_value
 
     lines = [
@@ -562,7 +564,7 @@ def format_run_summary(s: dict, scenario=None) -> str:
     )
     if s.get("wheels"):
         lines.extend(_wheel_lines(s["wheels"], axes))
-    if s.get("status") == "left the cabin":
+    if s.get("status") == STATUS[FAULT_LEFT_CABIN]:
         lines.append(f"  station           NOT kept: {s['fault']}")
     if s.get("air_field_outside_s") is not None:
         lines.append(f"  air field         {s['air_field_outside_s']:g} s outside the field")

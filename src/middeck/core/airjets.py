@@ -151,36 +151,15 @@ def heald_weight(offset, radius, sigma, stepped=True):
     )
 
 
-def jet_wrench_C(
-    r_center_C,
-    r_cm_C,
-    jets: Jets,
-    air_density,
-    radius,
-    turbulence_factor,
-    model="momentum",
-    stepped=True,
-):
-    """Force and torque of every jet on the free-flyer, in C [N, N m].
-
-    Parameters
-    ----------
-    r_center_C : (..., 3) [m] centre of the free-flyer's disc, relative to the home point.
-    r_cm_C : (..., 3) [m] free-flyer CM (the torque reference point).
-    jets : :class:`Jets` with J jets.
-    air_density : (...) [kg/m^3] cabin air density.
-    radius : [m] disc radius R_ff.
-    turbulence_factor : scalar or (J,) a.
-    model : ``"momentum"`` or ``"heald1997"``.
-    stepped : for ``heald1997``, use the thesis's stepped weight table.
+def jet_wrench_C(r_center_C, r_cm_C, jets: Jets, *args, **kwargs):
+    """Force and torque of every jet on the free-flyer, in C [N, N m]: the sums over the J
+    jets of :func:`jet_wrench_per_jet_C`, which takes the same arguments.
 
     Returns
     -------
-    force_C, torque_C : (..., 3) sums over the J jets; per-jet values are not returned.
+    force_C, torque_C : (..., 3); per-jet values are not returned.
     """
-    force, torque = jet_wrench_per_jet_C(
-        r_center_C, r_cm_C, jets, air_density, radius, turbulence_factor, model, stepped
-    )
+    force, torque = jet_wrench_per_jet_C(r_center_C, r_cm_C, jets, *args, **kwargs)
     return force.sum(axis=-2), torque.sum(axis=-2)
 
 
@@ -194,7 +173,19 @@ def jet_wrench_per_jet_C(
     model="momentum",
     stepped=True,
 ):
-    """As :func:`jet_wrench_C`, but returns the per-jet (..., J, 3) force and torque."""
+    """Force and torque of each jet on the free-flyer, (..., J, 3) in C [N, N m].
+
+    Parameters
+    ----------
+    r_center_C : (..., 3) [m] centre of the free-flyer's disc, relative to the home point.
+    r_cm_C : (..., 3) [m] free-flyer CM (the torque reference point).
+    jets : :class:`Jets` with J jets.
+    air_density : (...) [kg/m^3] cabin air density.
+    radius : [m] disc radius R_ff.
+    turbulence_factor : scalar or (J,) a.
+    model : ``"momentum"`` or ``"heald1997"``.
+    stepped : for ``heald1997``, use the thesis's stepped weight table.
+    """
     c = np.asarray(r_center_C, dtype=float)[..., None, :]
     cm = np.asarray(r_cm_C, dtype=float)[..., None, :]
     rel = c - jets.origin_C

@@ -64,6 +64,15 @@ N_STATE = 13
 JET_MODELS = ("momentum", "heald1997")
 
 FAULT_NONE, FAULT_NONFINITE, FAULT_LEFT_CABIN, FAULT_LEFT_FIELD = 0, 1, 2, 3
+"""The kernels' fault codes (a run's status)."""
+
+STATUS = {
+    FAULT_NONE: "ok",
+    FAULT_NONFINITE: "non-finite",
+    FAULT_LEFT_CABIN: "left the cabin",
+    FAULT_LEFT_FIELD: "left the air field",
+}
+"""Every fault code with its name: the one table of a run's status (datasets, stores, the CLI)."""
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -75,9 +84,13 @@ def jets_wrench(center, arm0, p):
     which skips jets whose axis passes more than 6.5 sigma outside the rim.
     """
     # the loop takes the arrays, not p: numba reference-counts a tuple's arrays in a loop
-    return _jets_sum(
-        center,
-        arm0,
+    return _jets_sum(center, arm0, *_jet_arrays(p))
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def _jet_arrays(p):
+    """The jets' arrays and settings of a FlyerParams, in the order the jet loops take them."""
+    return (
         p.jet_origin_C,
         p.jet_axis_C,
         p.jet_flux,
@@ -132,21 +145,8 @@ def _jets_sum(center, arm0, origin, axes, flux, core, turb, radius, model, stepp
 @nb.njit(cache=True, error_model="numpy")
 def jets_at(r, q, p):
     """Jet force and torque about the CM, both in C, for the free-flyer at (r, q)."""
-    return jets_at_arrays(
-        r,
-        q,
-        (p.cm_offset_D[0], p.cm_offset_D[1], p.cm_offset_D[2]),
-        p.jet_origin_C,
-        p.jet_axis_C,
-        p.jet_flux,
-        p.jet_core,
-        p.jet_a,
-        p.radius,
-        p.jet_model,
-        p.jet_stepped,
-        p.jet_fast,
-        p.jet_table,
-    )
+    cm = (p.cm_offset_D[0], p.cm_offset_D[1], p.cm_offset_D[2])
+    return jets_at_arrays(r, q, cm, *_jet_arrays(p))
 
 
 @nb.njit(cache=True, inline="always")

@@ -38,7 +38,7 @@ from .flyer import (  # noqa: F401
     jet_names,
 )
 from .host import dcm_BO0, host_config, mean_motion  # noqa: F401
-from .memo import MEMO, builder, clear  # noqa: F401
+from .memo import builder, clear  # noqa: F401
 from .thrusters import (  # noqa: F401
     THRUSTER_READS,
     actuator_params,

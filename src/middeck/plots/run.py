@@ -13,9 +13,9 @@ from .style import AXIS_COLORS, escape_text, plt, tidy_signal_axis
 
 def thruster_curve_figure(scenario):
     """The scenario's thrust curve: the T-nozzle figure, or one curve per single-nozzle size."""
-    fc = scenario.thrusters.force_curve
     from .. import params
 
+    fc = scenario.thrusters.force_curve
     curve = params.force_curve(fc)
     units = scenario.thrusters.units
     if all(u.kind == "t_nozzle" for u in units):
@@ -28,7 +28,7 @@ def thruster_curve_figure(scenario):
     fig, ax = plt.subplots(figsize=(7, 4.5), constrained_layout=True)
     x = np.linspace(0.0, curve.travel, 301)
     fa, _ = curve.nozzle_forces(x)
-    rho = scenario.cabin.density / scenario.cabin.reference_density_kg_m3
+    rho = params.density_ratio(scenario)
     for size in sorted({u.force_scale for u in units if u.kind == "single"}, reverse=True):
         names = [u.name for u in units if u.kind == "single" and u.force_scale == size]
         shown = escape_text(", ".join(names) if len(names) <= 4 else f"{len(names)} nozzles")

@@ -78,7 +78,7 @@ def thrust_figure(scenario, p, rho, fixed):
         ax.plot(x / CM, (ta - tb) * 1e3, color="k", lw=1.6, label=f"model: {name} net")
     fc = scenario.thrusters.force_curve
     curve = params.force_curve(fc)
-    scale = scenario.cabin.density / scenario.cabin.reference_density_kg_m3
+    scale = params.density_ratio(scenario)
     scale *= scenario.thrusters.units[0].force_scale
     fa, fb = curve.nozzle_forces(x)
     ax.plot(x / CM, fa * scale * 1e3, color="#4c72b0", lw=1.0, ls="--", label="table: nozzle A")

@@ -20,7 +20,7 @@ import numpy as np
 from ..core import sources as src
 from ..core.rotations import rotvec_from_quat
 from ..engine import closed_loop as cl
-from ..engine.flyer import FAULT_NONE
+from ..engine.flyer import FAULT_NONE, STATUS  # noqa: F401  (STATUS: re-exported)
 from ..scenario.schema import Scenario
 from .loop import initial_loop_state, run_summary
 from .setup_cache import SetupCache as _Cache
@@ -49,9 +49,6 @@ RECORDABLE = (
 
 WHEEL_RECORDS = ("wheel_speed", "wheel_torque", "wheel_momentum", "dumping_torque")
 """The reaction wheels' series (recordable when the scenario's wheels are enabled)."""
-
-STATUS = {0: "ok", 1: "non-finite", 2: "left the cabin", 3: "left the air field"}
-"""Run status codes (the kernels' fault codes) and their names."""
 
 
 @dataclass(frozen=True)

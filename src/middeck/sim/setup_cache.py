@@ -16,7 +16,8 @@ import copy
 from .. import params
 from ..core.sources import HOST_STATE
 from ..engine.host import propagate_host
-from ..params.memo import MEMO, builder
+from ..params import memo
+from ..params.memo import builder
 from ..scenario.schema import Scenario
 from . import requirements as rq
 
@@ -97,5 +98,6 @@ def _nbytes(value) -> int:
 def host_series(cfg, key, n, dt, k0, state, whole):
     """The host over steps ``k0 .. k0 + n`` and its end state; a whole run's is kept (bounded)."""
     if whole and n <= HOST_MEMO_MAX_STEPS:
-        return MEMO.get(("host_series", key, n, dt), lambda: propagate_host(cfg, n, dt), _nbytes)
+        make = lambda: propagate_host(cfg, n, dt)  # noqa: E731
+        return memo.MEMO.get(("host_series", key, n, dt), make, _nbytes)
     return propagate_host(cfg, n, dt, start_step=k0, state=state)

@@ -50,7 +50,7 @@ from ..engine.flyer import (
     jets_at,
 )
 from ..engine.host import propagate_host
-from ..params.memo import MEMO
+from ..params import memo
 from ..scenario.errors import split_path
 from ..scenario.keys import touching
 from ..scenario.schema import Scenario
@@ -294,7 +294,7 @@ class Screen:
     def host_part(self, overrides: dict) -> tuple[np.ndarray, np.ndarray]:
         """(t (T,), (T, 6)) the host's part at home: every enabled source but the jets and the
         cabin drag, from middeck's own kernel holding the free-flyer at home."""
-        return MEMO.get(
+        return memo.MEMO.get(
             (*self.token, "host", touching(overrides, HOST_READS)),
             lambda: self._host_part(overrides),
         )
@@ -339,7 +339,7 @@ class Screen:
     def jet_part(self, overrides: dict, s: Scenario) -> tuple[np.ndarray, np.ndarray, tuple]:
         """(fixed (6,), optional (F, 6), optional names) of the jets at home, at s's density."""
         rho = s.cabin.density
-        fixed, optional, names = MEMO.get(
+        fixed, optional, names = memo.MEMO.get(
             (*self.token, "jets", touching(overrides, JET_READS)),
             lambda: self._jet_part(s, rho),
         )
@@ -382,7 +382,7 @@ class Screen:
                 (params.allocation_map(ref), lo, hi),
             )
 
-        auth, run, (b, lo, hi) = MEMO.get(
+        auth, run, (b, lo, hi) = memo.MEMO.get(
             (*self.token, "authority", touching(overrides, AUTHORITY_KEY_READS)), at_reference
         )
         energy = run["impact_energy_J"] * scale
@@ -412,7 +412,7 @@ class Screen:
             case = Case(host, fixed, optional, names, np.zeros(6), {}, t)
             return (case, worst_peaks(case))
 
-        return MEMO.get((*self.token, "disturbance", key), make)
+        return memo.MEMO.get((*self.token, "disturbance", key), make)
 
     def case(self, overrides: dict) -> Case:
         """The screened case at a point given as overrides of the base."""
