@@ -429,7 +429,7 @@ def test_a_warm_simulate_enters_each_layer_a_few_times_and_crosses_scenario_and_
     per_variable = 2 * len(default_record(s))  # the Dataset is assembled variable by variable
     assert by_layer["params"] <= 6, entries
     assert by_layer["scenario"] <= 4, entries
-    assert by_layer["engine"] <= 6 and by_layer["design"] == 0, entries
+    assert by_layer["engine"] <= 6 and by_layer["design"] <= 4, entries  # margins, runaway
     assert entries["middeck.sim.setup_cache"] <= 6, entries
     assert all(n <= 3 + per_variable for n in entries.values()), entries
     assert crossings <= 2, crossings

@@ -215,6 +215,16 @@ def _hull(points2d: np.ndarray) -> np.ndarray:
     return np.array(lower[:-1] + upper[:-1])
 
 
+def draw_box(ax, box_min_C, box_max_C, a: int, b: int, **style) -> None:
+    """The cabin box (``box_min_C`` to ``box_max_C`` [m]) on the plane of C's axes a and b, as a
+    dashed outline (``style`` passes on to matplotlib's Rectangle)."""
+    from matplotlib.patches import Rectangle
+
+    lo, hi = box_min_C, box_max_C
+    kw = {"fill": False, "ls": "--", "lw": 1.0, **style}
+    ax.add_patch(Rectangle((lo[a], lo[b]), hi[a] - lo[a], hi[b] - lo[b], **kw))
+
+
 def draw_view(ax, scene: CabinScene, view: str = "top", paths=None) -> None:
     """Draw one view of ``scene`` on ``ax``; ``paths`` is a list of ``(label, r_C)`` or
     ``(label, r_C, t_s)`` with ``r_C`` (T, 3) [m] positions of the free-flyer's CM in C."""
@@ -223,18 +233,7 @@ def draw_view(ax, scene: CabinScene, view: str = "top", paths=None) -> None:
     i, j = VIEWS[view]
     names = "xyz"
     lo, hi = scene.box_min, scene.box_max
-    ax.add_patch(
-        Rectangle(
-            (lo[i], lo[j]),
-            hi[i] - lo[i],
-            hi[j] - lo[j],
-            fill=False,
-            ls="--",
-            lw=1.0,
-            ec="0.35",
-            label="cabin box (the CM stays inside)",
-        )
-    )
+    draw_box(ax, lo, hi, i, j, ec="0.35", label="cabin box (the CM stays inside)")
     # jets: a cone from the nozzle to the 2-sigma circle where they reach the free-flyer
     jet_labelled = False
     labelled: set[str] = set()

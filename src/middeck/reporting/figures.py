@@ -276,9 +276,8 @@ def air_field_slice(field, box_min_C, box_max_C, paths, t: float = 0.0, n: int =
     t : [s] run time of the slice.
     n : samples along the longest side.
     """
-    from matplotlib.patches import Rectangle
-
     from ..core.airfield import air_velocity_C
+    from ..plots.cabin import draw_box
 
     lo, hi = np.asarray(box_min_C, dtype=float), np.asarray(box_max_C, dtype=float)
     pad = 0.1 * (hi - lo)
@@ -296,17 +295,7 @@ def air_field_slice(field, box_min_C, box_max_C, paths, t: float = 0.0, n: int =
         ax.quiver(
             ua[::k], ub[::k], u[::k, ::k, a], u[::k, ::k, b], color="w", alpha=0.7, width=0.002
         )
-        ax.add_patch(
-            Rectangle(
-                (box_min_C[a], box_min_C[b]),
-                box_max_C[a] - box_min_C[a],
-                box_max_C[b] - box_min_C[b],
-                fill=False,
-                ec="0.9",
-                ls="--",
-                lw=1.0,
-            )
-        )
+        draw_box(ax, box_min_C, box_max_C, a, b, ec="0.9")
         for label, r in paths:
             r = np.asarray(r, dtype=float)
             ax.plot(r[:, a], r[:, b], color="#ff7f0e", lw=1.5, label=label)

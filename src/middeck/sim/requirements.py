@@ -17,9 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import params
-from ..core import requirements as rq
-from ..core.air_system import runaway_corner
-from ..core.allocation import runaway_force
+from ..design import requirements as rq
 from ..scenario.schema import Scenario
 
 AXES = ("x", "y", "z")
@@ -113,33 +111,18 @@ def speed_limit(scenario: Scenario) -> float:
 
 
 def runaway(scenario: Scenario) -> dict:
-    """Runaway safety: every working thruster stuck full on in the worst combination.
-
-    Table model: the farthest vertex of the zonotope of the thrusters' bounds. Plenum model: the
-    largest net force over the valve corners (every working valve fully one way, a failed one
-    where it stuck), each corner with its own operating point, by enumeration
-    (:func:`middeck.core.air_system.runaway_corner`); ``worst_valves_m`` gives that corner.
-    """
+    """Runaway safety of a scenario (:func:`middeck.design.requirements.runaway`): every
+    working thruster stuck full on in the worst combination, over
+    ``requirements.runaway_distance_m``, against ``requirements.impact_energy_limit_J``."""
     _, dirs, _, _ = params.thruster_geometry(scenario)
-    extra = {}
-    if scenario.thrusters.model == "plenum":
-        lim = params.plenum_limits(scenario)
-        f, x = runaway_corner(lim["params"], lim["rho"], dirs, lim["fixed"])
-        extra["worst_valves_m"] = x.tolist()
-    else:
-        lo, hi = params.thruster_bounds(scenario)
-        f = runaway_force(dirs, hi, lo)
     req = scenario.requirements
-    energy = float(rq.impact_energy(f, req.runaway_distance_m))
-    return {
-        "max_net_force_N": f,
-        "impact_speed_m_s": float(rq.impact_speed(energy, scenario.freeflyer.mass_kg)),
-        "impact_energy_J": energy,
-        "limit_J": req.impact_energy_limit_J,
-        "distance_m": req.runaway_distance_m,
-        "ok": bool(energy <= req.impact_energy_limit_J),
-        **extra,
-    }
+    return rq.runaway(
+        params.thruster_set(scenario),
+        dirs,
+        req.runaway_distance_m,
+        req.impact_energy_limit_J,
+        scenario.freeflyer.mass_kg,
+    )
 
 
 def air_system(scenario: Scenario) -> dict | None:
@@ -195,7 +178,7 @@ def cooling_check(scenario: Scenario, air: dict | None = None) -> Check | None:
 
 
 def bang_bang_time(distance_m: float, authority_N: float, mass_kg: float) -> float:
-    """[s] rest-to-rest time at full thrust (:func:`middeck.core.requirements.bang_bang_time`)."""
+    """[s] rest-to-rest time at full thrust (:func:`middeck.design.requirements.bang_bang_time`)."""
     return float(rq.bang_bang_time(distance_m, authority_N, mass_kg))
 
 

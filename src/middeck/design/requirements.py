@@ -1,6 +1,7 @@
 """Requirement formulas (MODEL.md sections 15-16; thesis section 4.1).
 
-Pure functions of numbers or arrays; :mod:`middeck.sim.requirements` applies them to a scenario
+Pure functions of numbers or arrays (and of a :class:`~middeck.bundles.thrusters.ThrusterSet`:
+:func:`runaway`); :mod:`middeck.sim.requirements` applies them to a scenario
 and a run and turns them into pass/fail checks.
 
 Assumptions and limitations
@@ -49,3 +50,36 @@ def bang_bang_time(distance_m, authority_N, mass_kg):
     return 2.0 * np.sqrt(
         L * np.asarray(mass_kg, dtype=float) / np.asarray(authority_N, dtype=float)
     )
+
+
+def runaway(ts, directions_D, distance_m: float, limit_J: float, mass_kg: float) -> dict:
+    """Runaway safety: every working thruster stuck full on in the worst combination.
+
+    Table model: the farthest vertex of the zonotope of the thrusters' bounds
+    (:func:`middeck.core.allocation.runaway_force`). Plenum model: the largest net force over
+    the valve corners (every working valve fully one way, a failed one where it stuck), each
+    corner with its own operating point, by enumeration
+    (:func:`middeck.core.air_system.runaway_corner`); ``worst_valves_m`` gives that corner.
+
+    ts : the :class:`~middeck.bundles.thrusters.ThrusterSet`; directions_D : (M, 3) the
+    thrusters' unit directions; distance_m [m], limit_J [J], mass_kg [kg].
+    """
+    from ..core.air_system import runaway_corner
+    from ..core.allocation import runaway_force
+
+    extra = {}
+    if ts.plenum:
+        f, x = runaway_corner(ts.air, ts.rho, directions_D, ts.fixed)
+        extra["worst_valves_m"] = x.tolist()
+    else:
+        f = runaway_force(directions_D, ts.hi, ts.lo)
+    energy = float(impact_energy(f, distance_m))
+    return {
+        "max_net_force_N": f,
+        "impact_speed_m_s": float(impact_speed(energy, mass_kg)),
+        "impact_energy_J": energy,
+        "limit_J": limit_J,
+        "distance_m": distance_m,
+        "ok": bool(energy <= limit_J),
+        **extra,
+    }
