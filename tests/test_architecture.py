@@ -293,6 +293,11 @@ class _Recorder:
         path = f"{self._p}.{name}" if self._p else name
         if name in ("model_dump_json", "model_dump", "to_dict"):  # a memo key, not a read
             return value
+        func = getattr(type(self._m), name, None)
+        if callable(func) and not isinstance(func, type) and name not in type(self._m).model_fields:
+            import functools
+
+            return functools.partial(func, self)  # a method: its reads go through the recorder
         if isinstance(value, BaseModel):
             return _Recorder(value, path, self._log)
         self._log.add(path)

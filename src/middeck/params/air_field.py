@@ -12,6 +12,7 @@ from .memo import builder
 AIR_FIELD_READS = (
     "disturbances.air_field",
     "freeflyer",
+    "host",
     "cabin",
     "simulation.duration_s",
     "survey.duration_s",
@@ -71,13 +72,17 @@ def air_field_params(s: Scenario, duration_s: float | None = None):
     reach = float(np.linalg.norm(shell_D, axis=-1).max())
     dcm_GC = dcm_BO_euler(np.radians(af.frame.euler321_deg))
     r_GC_C = np.asarray(af.frame.origin_C_m, dtype=float)
+    off = s.host.anchor_offset_C_m()
+    if off is not None:  # the field's frame is fixed to the cabin's anchor, not to home
+        r_GC_C = r_GC_C + off
+    box_lo, box_hi = s.box_C_m()
     if duration_s is None:
         duration_s = max(s.simulation.duration_s, s.survey.duration_s)
     try:
         f = load_for_run(
             af.file,
-            np.asarray(s.cabin.box_min_C_m) - reach,
-            np.asarray(s.cabin.box_max_C_m) + reach,
+            box_lo - reach,
+            box_hi + reach,
             dcm_GC,
             r_GC_C,
             af.time_offset_s,

@@ -83,7 +83,7 @@ def flyer_params(s: Scenario, duration_s: float | None = None) -> FlyerParams:
         air_density=rho,
         drag_cd_area=ff.drag_cd * ff.cabin_drag_area,
         v_air_C=np.asarray(s.cabin.ventilation_C_m_s, dtype=float),
-        jet_origin_C=np.array([j.position_m for j in active], dtype=float).reshape(-1, 3),
+        jet_origin_C=_anchored(s, np.array([j.position_m for j in active], dtype=float)),
         jet_axis_C=np.array([j.direction_C for j in active], dtype=float).reshape(-1, 3),
         jet_flux=np.asarray(momentum_flux(rho, diam, speed), dtype=float).reshape(-1),
         jet_core=a * diam,
@@ -91,13 +91,20 @@ def flyer_params(s: Scenario, duration_s: float | None = None) -> FlyerParams:
         jet_model=0 if jets_cfg.model == "momentum" else 1,
         jet_stepped=jets_cfg.weight == "stepped",
         enabled=enabled_sources(s),
-        box_min_C=np.asarray(s.cabin.box_min_C_m, dtype=float),
-        box_max_C=np.asarray(s.cabin.box_max_C_m, dtype=float),
+        box_min_C=s.box_C_m()[0],
+        box_max_C=s.box_C_m()[1],
         air_field=air_field_params(s, duration_s),
         jet_update=0 if s.simulation.jet_update == "stage" else 1,
         jet_fast=fast,
         jet_table=intercept_table().ravel() if fast else NO_JET_TABLE,
     )
+
+
+def _anchored(s: Scenario, positions) -> np.ndarray:
+    """(N, 3) [m] positions given relative to the cabin's anchor, made relative to home."""
+    positions = np.asarray(positions, dtype=float).reshape(-1, 3)
+    off = s.host.anchor_offset_C_m()
+    return positions if off is None else positions + off
 
 
 def jet_names(s: Scenario) -> list[str]:

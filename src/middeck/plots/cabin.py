@@ -120,7 +120,7 @@ def cabin_scene(scenario) -> CabinScene:
     jets = []
     for kind, items in (("fan", cfg.fans), ("jet", cfg.extra_jets)):
         for j in items:
-            origin = j.position_m
+            origin = j.position_m + scenario.anchor_offset_C_m()
             axis = np.asarray(j.direction_C, dtype=float)
             rel = centre - origin
             y = float(rel @ axis)
@@ -152,8 +152,8 @@ def cabin_scene(scenario) -> CabinScene:
     return CabinScene(
         name=scenario.name,
         flyer=ff.name,
-        box_min=np.asarray(scenario.cabin.box_min_C_m, dtype=float),
-        box_max=np.asarray(scenario.cabin.box_max_C_m, dtype=float),
+        box_min=scenario.box_C_m()[0],
+        box_max=scenario.box_C_m()[1],
         flyer_centre=centre,
         envelope_m=np.asarray(ff.envelope_m, dtype=float),
         radius_m=ff.radius_m,

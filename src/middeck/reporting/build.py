@@ -710,7 +710,7 @@ def _air_field_part(scenario, env, peaks, hold_ds, step_ds, auth, figs, rf) -> d
 
     field = params.air_field_params(scenario, scenario.simulation.duration_s)
     paths = [("hold", hold_ds.position.values), ("step", step_ds.position.values)]
-    box = scenario.cabin.box_min_C_m, scenario.cabin.box_max_C_m
+    box = scenario.box_C_m()
     figs["air_field_slice"] = _png(rf.air_field_slice(field, *box, paths))
     figs["air_field"] = _png(source_figure(env, "air_field", "Cabin air field at home"))
 

@@ -423,10 +423,10 @@ def check_step(scenario: Scenario, step: dict | None, key: str = "--step") -> No
     if not step:
         return
     target = [float(step.get(a, 0.0)) for a in "xyz"]
-    if scenario.cabin.outside(target):
+    if scenario.outside_box(target):
         shown = ", ".join(f"{v:g}" for v in target)
         raise ScenarioError(
             key,
-            f"the step target ({shown}) m is outside the cabin box {scenario.cabin.box_text()} "
+            f"the step target ({shown}) m is outside the cabin box {scenario.box_text()} "
             "(cabin.box_min_C_m to cabin.box_max_C_m)",
         )

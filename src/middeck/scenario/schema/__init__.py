@@ -162,13 +162,48 @@ class Scenario(Section):
             )
         return self
 
+    # -- the cabin's items relative to home (they are given relative to the cabin's anchor)
+    def anchor_offset_C_m(self) -> np.ndarray:
+        """[m] (3,) the cabin anchor relative to home, in C (zeros without an anchor)."""
+        off = self.host.anchor_offset_C_m()
+        return np.zeros(3) if off is None else off
+
+    def box_C_m(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lo, hi) [m] the cabin box relative to home, in C."""
+        lo = np.asarray(self.cabin.box_min_C_m, dtype=float)
+        hi = np.asarray(self.cabin.box_max_C_m, dtype=float)
+        off = self.host.anchor_offset_C_m()
+        return (lo, hi) if off is None else (lo + off, hi + off)
+
+    def outside_box(self, point) -> bool:
+        """True unless ``point`` [m, C, relative to home] is strictly inside the cabin box."""
+        lo, hi = self.box_C_m()
+        p = np.asarray(point, dtype=float)
+        return bool(np.any(p <= lo) or np.any(p >= hi))
+
+    def box_text(self) -> str:
+        """The cabin box relative to home as ``[lo, hi] x [lo, hi] x [lo, hi] m``."""
+        lo, hi = self.box_C_m()
+        return " x ".join(f"[{a:g}, {b:g}]" for a, b in zip(lo, hi, strict=True)) + " m"
+
+    @model_validator(mode="after")
+    def _home_in_box(self):
+        lo, hi = self.box_C_m()
+        if np.any(lo >= 0.0) or np.any(hi <= 0.0):
+            where = "" if self.host.cabin_anchor_structural_in is None else " (after the anchor)"
+            raise _KeyedError(
+                "cabin",
+                f"the cabin box must contain the home point (box_min < 0 < box_max{where})",
+            )
+        return self
+
     @model_validator(mode="after")
     def _jets_outside(self):
         jets = self.disturbances.air_jets
         r = self.freeflyer.radius_m
         for table, items in (("fans", jets.fans), ("extra_jets", jets.extra_jets)):
             for i, j in enumerate(items):
-                if float(np.linalg.norm(j.position_m)) < r:
+                if float(np.linalg.norm(j.position_m + self.anchor_offset_C_m())) < r:
                     unit = "position_C_m" if j.position_C_m is not None else "position_C_in"
                     raise _KeyedError(
                         f"disturbances.air_jets.{table}[{i}].{unit}",
@@ -190,10 +225,10 @@ class Scenario(Section):
     @model_validator(mode="after")
     def _targets_in_cabin(self):
         for i, w in enumerate(self.control.waypoints):
-            if self.cabin.outside(w.position_C_m):
+            if self.outside_box(w.position_C_m):
                 raise _KeyedError(
                     f"control.waypoints[{i}].position_C_m",
-                    f"{_vec(w.position_C_m)} m is outside the cabin box {self.cabin.box_text()} "
+                    f"{_vec(w.position_C_m)} m is outside the cabin box {self.box_text()} "
                     "(cabin.box_min_C_m to cabin.box_max_C_m)",
                 )
         return self

@@ -47,12 +47,13 @@ class Cabin(Section):
         return v
 
     def box_text(self) -> str:
-        """The box as ``[lo, hi] x [lo, hi] x [lo, hi] m``."""
+        """The box as ``[lo, hi] x [lo, hi] x [lo, hi] m``, as given (relative to the cabin's
+        anchor; :meth:`middeck.scenario.schema.Scenario.box_C_m` gives it relative to home)."""
         lo, hi = self.box_min_C_m, self.box_max_C_m
         return " x ".join(f"[{a:g}, {b:g}]" for a, b in zip(lo, hi, strict=True)) + " m"
 
     def outside(self, point) -> bool:
-        """True unless ``point`` [m, C] is strictly inside the box."""
+        """True unless ``point`` [m, C, relative to the cabin's anchor] is strictly inside."""
         p = np.asarray(point, dtype=float)
         return bool(np.any(p <= self.box_min_C_m) or np.any(p >= self.box_max_C_m))
 
@@ -63,6 +64,6 @@ class Cabin(Section):
     @model_validator(mode="after")
     def _box(self):
         lo, hi = np.array(self.box_min_C_m), np.array(self.box_max_C_m)
-        if np.any(lo >= 0.0) or np.any(hi <= 0.0):
-            raise ValueError("the cabin box must contain the home point (box_min < 0 < box_max)")
+        if np.any(lo >= hi):
+            raise ValueError("the cabin box needs box_min_C_m < box_max_C_m on every axis")
         return self

@@ -115,6 +115,12 @@ class Host(Section):
     cm_structural_m: Vec3 | None = Field(None, description="[m] CM (instead of _in)")
     cp_structural_m: Vec3 | None = Field(None, description="[m] CP (instead of _in)")
     home_structural_m: Vec3 | None = Field(None, description="[m] home point (instead of _in)")
+    cabin_anchor_structural_in: Vec3 | None = Field(
+        None,
+        description="[in] the host-fixed point that the cabin box, the jets' nozzles and the air "
+        "field's frame are given relative to (default: the home point). Give it to move the "
+        "home point within a cabin that stays where it is in the host",
+    )
     rotation: Literal["free_drift", "ideal_hold"] = Field(
         "free_drift", description="integrate the host's rotation, or hold the nominal attitude"
     )
@@ -138,7 +144,9 @@ class Host(Section):
     def _mass(cls, v):
         return _plausible(v, 100.0, 1e7, "kg", "host mass")
 
-    @field_validator("cm_structural_in", "cp_structural_in", "home_structural_in")
+    @field_validator(
+        "cm_structural_in", "cp_structural_in", "home_structural_in", "cabin_anchor_structural_in"
+    )
     @classmethod
     def _points_in(cls, v, info):
         return v if v is None else _bounded(v, 1e5, "in", info.field_name)
@@ -177,6 +185,16 @@ class Host(Section):
         if v is not None:
             return np.asarray(v, dtype=float)
         return np.asarray(getattr(self, f"{name}_structural_in"), dtype=float) * INCH
+
+    def anchor_offset_C_m(self) -> np.ndarray | None:
+        """[m] the cabin anchor relative to the home point, in C (C is parallel to B), or None
+        when the cabin items are given relative to the home point itself."""
+        from ...core.constants import INCH
+
+        if self.cabin_anchor_structural_in is None:
+            return None
+        anchor = np.asarray(self.cabin_anchor_structural_in, dtype=float) * INCH
+        return anchor - self.point_m("home")
 
     @property
     def inertia_matrix(self) -> np.ndarray:
