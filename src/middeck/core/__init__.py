@@ -1,8 +1,12 @@
-"""The physics core of middeck: pure functions of numpy arrays.
+"""The physics core of middeck: one model per module, as numpy functions and compiled kernels.
 
-Every model function accepts arrays with leading batch axes, for example ``(run, time)``, and
-trailing components ``(..., 3)``, and broadcasts. Nothing here imports configuration, command-line,
-plotting or file I/O code; parameters arrive as plain arrays or frozen dataclasses.
+Every numpy model function accepts arrays with leading batch axes, for example ``(run, time)``,
+and trailing components ``(..., 3)``, and broadcasts. Beside them, several modules hold the
+model's compiled form (numba kernels on 3-tuples and bundles: the jets, the air field, the air
+system, the wheels, the valve curves, the cabin drag), which the integrators of
+:mod:`middeck.engine` call and which the tests pin to the numpy form or to an oracle. Nothing
+here imports configuration, command-line, plotting or file I/O code; parameters arrive as plain
+arrays or the bundles of :mod:`middeck.bundles`.
 
 Modules
 -------
@@ -18,6 +22,5 @@ cabin_drag  the free-flyer's own drag in cabin air (section 11)
 thruster    the air-thruster actuator chain (section 13)
 allocation  thruster wrench map and allocation under saturation (section 14)
 control     PID channels, Ziegler-Nichols tuning and linear plants (section 15)
-requirements authority margin, runaway safety and the bang-bang time (sections 15-16)
 wheels      reaction wheels, torque profiles, momentum management (issue 17)
 """
