@@ -180,3 +180,26 @@ def test_the_reported_worst_margin_is_no_better_than_an_exhaustive_screen(dice):
     assert "cut short" in fx.basis_text() and "screened" in res.text()
     d = fx.to_dict()
     assert d["basis"] == "screened" and d["cut_short"] and d["confirmed"] > d["value"]
+
+
+def test_bases_that_differ_in_the_thrusters_share_the_host_part(dice, monkeypatch):
+    # The host's part is keyed by what it reads of the base: a second design (other thruster
+    # scales) screens the same host points without propagating the host again.
+    from middeck.verification import screen as sc
+
+    calls = []
+    real = sc.propagate_host
+    monkeypatch.setattr(sc, "propagate_host", lambda *a, **k: calls.append(1) or real(*a, **k))
+    base = dice.model_copy(update={"envelope": None})
+    other = base.with_overrides({"thrusters.units[0].force_scale": 1.7})
+    ov = {"orbit.altitude_km": 312.5, "cabin.pressure_psi": 11.0}
+    a, _, _ = Screen(base, 2.0).values(ov)
+    n = len(calls)
+    b, _, _ = Screen(other, 2.0).values(ov)
+    assert n >= 1 and len(calls) == n  # no second propagation
+    assert b["margin_force_x"] != a["margin_force_x"]  # but the authority is the other design's
+    # a base that differs in the host does propagate again
+    Screen(base.with_overrides({"orbit.altitude_km": 250.0}), 2.0).values(
+        {"cabin.pressure_psi": 11.0}
+    )
+    assert len(calls) == n + 1

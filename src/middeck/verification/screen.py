@@ -51,6 +51,7 @@ from ..engine.flyer import (
 )
 from ..engine.host import propagate_host
 from ..params import memo
+from ..params.memo import section_key
 from ..scenario.errors import split_path
 from ..scenario.keys import touching
 from ..scenario.schema import Scenario
@@ -215,21 +216,12 @@ HOST_READS = _reads(AT_HOME)
 JET_READS = tuple(r for r in _reads([JETS]) if r != "cabin.density")
 """What the jets read besides the density, to which they are proportional (MODEL.md 13)."""
 CABIN_READS = _reads([CABIN_DRAG])
-AUTHORITY_KEY_READS = tuple(r for r in AUTHORITY_READS if r != "cabin.density")
-
-
-def _field_stamps(s: Scenario) -> str:
-    """The air field's file size and time (a rewritten file is read again)."""
-    import os
-
-    af = s.disturbances.air_field
-    if not af.enabled:
-        return ""
-    try:
-        st = os.stat(af.file)
-        return f"{st.st_size}|{st.st_mtime_ns}"
-    except OSError:
-        return "missing"
+AUTHORITY_KEY_READS = (
+    *(r for r in AUTHORITY_READS if r != "cabin.density"),
+    "cabin.reference_pressure_psi",
+    "cabin.reference_density_kg_m3",
+)
+"""What the authority at the reference density reads (it is scaled to each point's density)."""
 
 
 class _Lazy:
@@ -275,16 +267,16 @@ class Screen:
         self.dt = float(dt_s)
         self.steps = max(1, round(base.simulation.duration_s / self.dt))
         self.optional_fans = tuple(optional_fans)
-        # the parts go into the program's memo, under this base (and sampling) and the
-        # overrides that touch what each part reads
-        self.token = (
-            "screen",
-            self.base.model_dump_json(),
-            self.dt,
-            self.steps,
-            self.optional_fans,
-            _field_stamps(self.base),
-        )
+        # the parts go into the program's memo under what each part reads of the base (so
+        # that bases which differ elsewhere, designs of other thrusters, share the host's
+        # part) and the overrides that touch it
+        b = self.base
+        self.tokens = {
+            "host": ("screen-host", section_key(b, HOST_READS), self.dt, self.steps),
+            "jets": ("screen-jets", section_key(b, JET_READS), self.optional_fans),
+            "authority": ("screen-authority", section_key(b, AUTHORITY_KEY_READS)),
+            "cabin": ("screen-cabin", section_key(b, (*CABIN_READS, "cabin.density"))),
+        }
         self.evaluations = 0
 
     def scenario(self, overrides: dict) -> Scenario:
@@ -295,7 +287,7 @@ class Screen:
         """(t (T,), (T, 6)) the host's part at home: every enabled source but the jets and the
         cabin drag, from middeck's own kernel holding the free-flyer at home."""
         return memo.MEMO.get(
-            (*self.token, "host", touching(overrides, HOST_READS)),
+            (*self.tokens["host"], touching(overrides, HOST_READS)),
             lambda: self._host_part(overrides),
         )
 
@@ -340,7 +332,7 @@ class Screen:
         """(fixed (6,), optional (F, 6), optional names) of the jets at home, at s's density."""
         rho = s.cabin.density
         fixed, optional, names = memo.MEMO.get(
-            (*self.token, "jets", touching(overrides, JET_READS)),
+            (*self.tokens["jets"], touching(overrides, JET_READS)),
             lambda: self._jet_part(s, rho),
         )
         return fixed * rho, optional * rho, names
@@ -383,7 +375,7 @@ class Screen:
             )
 
         auth, run, (b, lo, hi) = memo.MEMO.get(
-            (*self.token, "authority", touching(overrides, AUTHORITY_KEY_READS)), at_reference
+            (*self.tokens["authority"], touching(overrides, AUTHORITY_KEY_READS)), at_reference
         )
         energy = run["impact_energy_J"] * scale
         runaway = {
@@ -400,6 +392,9 @@ class Screen:
         """(t, host, fixed, optional, names, peaks) of a point; cached, since points that differ
         only in the thrusters (a failed nozzle, ...) share their disturbance."""
         key = (
+            self.tokens["host"],
+            self.tokens["jets"],
+            self.tokens["cabin"],
             touching(overrides, HOST_READS),
             touching(overrides, JET_READS),
             touching(overrides, (*CABIN_READS, "cabin.density")),
@@ -412,7 +407,7 @@ class Screen:
             case = Case(host, fixed, optional, names, np.zeros(6), {}, t)
             return (case, worst_peaks(case))
 
-        return memo.MEMO.get((*self.token, "disturbance", key), make)
+        return memo.MEMO.get(("screen-disturbance", key), make)
 
     def case(self, overrides: dict) -> Case:
         """The screened case at a point given as overrides of the base."""
