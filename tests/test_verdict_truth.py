@@ -191,7 +191,7 @@ def test_bases_that_differ_in_the_thrusters_share_the_host_part(dice, monkeypatc
     real = sc.propagate_host
     monkeypatch.setattr(sc, "propagate_host", lambda *a, **k: calls.append(1) or real(*a, **k))
     base = dice.model_copy(update={"envelope": None})
-    other = base.with_overrides({"thrusters.units[0].force_scale": 1.7})
+    other = base.with_overrides({f"thrusters.units[{i}].force_scale": 1.7 for i in range(6)})
     ov = {"orbit.altitude_km": 312.5, "cabin.pressure_psi": 11.0}
     a, _, _ = Screen(base, 2.0).values(ov)
     n = len(calls)
