@@ -1,7 +1,7 @@
 """The layers (docs/design.md): what may import what, and the declarations they rest on.
 
 From the bottom: ``data`` and ``bundles`` (facts and field tables, importing nothing of middeck's),
-``core`` (physics), ``engine`` (the integrators), ``design`` (quantities of bundles), ``io`` and
+``core`` (physics), ``engine`` (the integrators), ``quantities`` (design quantities of bundles), ``io`` and
 ``scenario`` (files and settings as data), ``airflow`` (field files), ``params`` (settings to
 bundles), ``sim``, ``plots``, ``sweep``, ``verification``, ``reporting``, ``cli``.
 """
@@ -14,31 +14,31 @@ import pytest
 SRC = Path(__file__).resolve().parents[1] / "src" / "middeck"
 
 LOW = {"data", "bundles"}
-PHYSICS = {"core", "engine", "design"}
+PHYSICS = {"core", "engine", "quantities"}
 ALLOWED = {
     "data": set(),
     "bundles": set(),
     "core": {"data", "bundles"},
     "engine": {"core", "data", "bundles"},
-    "design": {"core", "engine", "data", "bundles"},
+    "quantities": {"core", "engine", "data", "bundles"},
     "io": {"core", "data", "_version"},
     "scenario": {"core", "data", "io"},
     "airflow": {"core", "data", "io", "_version"},
-    "params": {"scenario", "core", "engine", "design", "bundles", "data", "airflow", "io"},
-    "sim": {"params", "scenario", "core", "engine", "design", "bundles", "data", "io", "_version"},
-    "plots": {"sim", "params", "scenario", "core", "engine", "design", "bundles", "data", "io"},
+    "params": {"scenario", "core", "engine", "quantities", "bundles", "data", "airflow", "io"},
+    "sim": {"params", "scenario", "core", "engine", "quantities", "bundles", "data", "io", "_version"},
+    "plots": {"sim", "params", "scenario", "core", "engine", "quantities", "bundles", "data", "io"},
     "sweep": {
-        *("sim", "params", "scenario", "core", "engine", "design", "bundles", "data", "io"),
+        *("sim", "params", "scenario", "core", "engine", "quantities", "bundles", "data", "io"),
         "_version",
     },
     "verification": {
-        *("sweep", "sim", "params", "scenario", "core", "engine", "design", "bundles", "data"),
+        *("sweep", "sim", "params", "scenario", "core", "engine", "quantities", "bundles", "data"),
         *("io", "_version"),
     },
     "warmup": {"sim", "params", "scenario", "core", "engine", "bundles", "data"},
     "reporting": {
         *("verification", "sweep", "plots", "sim", "params", "scenario", "core", "engine"),
-        *("design", "bundles", "data", "io", "airflow", "warmup", "_version"),
+        *("quantities", "bundles", "data", "io", "airflow", "warmup", "_version"),
     },
     "cli": None,  # the top: anything
     "__main__": None,
@@ -420,7 +420,7 @@ def test_a_warm_simulate_enters_each_layer_a_few_times_and_crosses_scenario_and_
             entries[m] += 1
             if caller.startswith("middeck"):
                 pair = {_layer(caller), _layer(m)}
-                if "scenario" in pair and pair & {"core", "engine", "design", "bundles"}:
+                if "scenario" in pair and pair & {"core", "engine", "quantities", "bundles"}:
                     crossings += 1
 
     sys.setprofile(profile)
@@ -434,7 +434,7 @@ def test_a_warm_simulate_enters_each_layer_a_few_times_and_crosses_scenario_and_
     per_variable = 2 * len(default_record(s))  # the Dataset is assembled variable by variable
     assert by_layer["params"] <= 6, entries
     assert by_layer["scenario"] <= 4, entries
-    assert by_layer["engine"] <= 6 and by_layer["design"] <= 4, entries  # margins, runaway
+    assert by_layer["engine"] <= 6 and by_layer["quantities"] <= 4, entries  # margins, runaway
     assert entries["middeck.sim.setup_cache"] <= 6, entries
     assert all(n <= 3 + per_variable for n in entries.values()), entries
     assert crossings <= 2, crossings

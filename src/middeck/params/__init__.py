@@ -2,7 +2,7 @@
 
 ``scenario`` (data) -> ``params`` (bundles of :mod:`middeck.bundles`, memoised by what each
 builder reads, :mod:`~middeck.params.memo`) -> the kernels (:mod:`middeck.engine`) and the design
-quantities (:mod:`middeck.design`). One module per subsystem:
+quantities (:mod:`middeck.quantities`). One module per subsystem:
 
 * :mod:`~middeck.params.host`: the host's orbit, attitude, body and atmosphere;
 * :mod:`~middeck.params.flyer`: the free-flyer, its cabin and its disturbance sources;

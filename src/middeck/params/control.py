@@ -6,7 +6,7 @@ import numpy as np
 
 from ..bundles.control import ControlParams
 from ..core import constants as const
-from ..design import tuning
+from ..quantities import tuning
 from ..scenario.errors import ScenarioError
 from ..scenario.schema import Scenario
 from .memo import builder
@@ -60,7 +60,7 @@ def channel_plants(s: Scenario) -> list:
 
 def pid_gains(s: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(kp, ki, kd), each (6,), for the channels x, y, z, rx, ry, rz
-    (:mod:`middeck.design.tuning`)."""
+    (:mod:`middeck.quantities.tuning`)."""
     c = s.control
     t = c.tuning
     if t.method == "manual":

@@ -13,8 +13,8 @@ import numpy as np
 
 from ..bundles.thrusters import ActuatorParams, ThrusterSet
 from ..core import constants as const
-from ..design import authority as auth
-from ..design import budgets
+from ..quantities import authority as auth
+from ..quantities import budgets
 from ..scenario.errors import ScenarioError
 from ..scenario.schema import Scenario
 from .cabin import density_ratio
@@ -201,7 +201,7 @@ def inert_air_system(m: int):
 @builder("thrusters", "cabin.density")
 def plenum_limits(s: Scenario) -> dict:
     """What the coupled air system allows at the cabin density (plenum model), memoised
-    (:func:`middeck.design.authority.plenum_limits`; its arrays are read-only)."""
+    (:func:`middeck.quantities.authority.plenum_limits`; its arrays are read-only)."""
     single = np.array([u.kind == "single" for u in s.thrusters.units])
     lim = auth.plenum_limits(
         air_system_params(s), s.cabin.density, failed_valve_positions(s), single
@@ -281,7 +281,7 @@ def axis_authority(s: Scenario) -> np.ndarray:
     """(6,) largest pure force [N] along x, y, z and torque [N m] about x, y, z, in D.
 
     Available both ways along each axis (the smaller of + and -). A linear programme per axis
-    and sign (:func:`middeck.design.authority.axis_authority`); memoised.
+    and sign (:func:`middeck.quantities.authority.axis_authority`); memoised.
     """
     return _axis_authority(s)[0].copy()
 
@@ -296,7 +296,7 @@ def authority_attained(s: Scenario) -> np.ndarray:
 
 def authority_along(s: Scenario, directions) -> np.ndarray:
     """(K,) largest wrench ``s`` along each direction d (K, 6) (force in D, torque about the CM);
-    :func:`middeck.design.authority.authority_along`."""
+    :func:`middeck.quantities.authority.authority_along`."""
     return auth.authority_along(thruster_set(s), directions)
 
 
@@ -324,7 +324,7 @@ def deadband_wrench(s: Scenario) -> np.ndarray:
     Each valve stops within ``thrusters.motor.deadband_v / control.servo_gain_v_per_m`` of its
     target; the thrust slopes are those of the force table (per thruster, its largest over the
     travel) or, with the plenum model, the coupled Jacobian of every thrust on every valve at
-    :data:`~middeck.design.budgets.DEADBAND_SAMPLES` valve states. Zero without thrusters, a dead
+    :data:`~middeck.quantities.budgets.DEADBAND_SAMPLES` valve states. Zero without thrusters, a dead
     band or the valve servo (the thesis's voltage drive has no position loop to stop within).
     """
     from ..core.thruster import deadband_wrench_bound

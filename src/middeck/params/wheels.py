@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from ..design import budgets
+from ..quantities import budgets
 from ..scenario.schema import Scenario
 from .memo import builder
 from .thrusters import THRUSTER_READS, axis_authority, deadband_wrench, wheel_authority_along
@@ -131,7 +131,7 @@ _ALONG_CACHE: dict[str, np.ndarray] = {}
 
 def wheel_budget(s: Scenario, peak_torque_D=(0.0, 0.0, 0.0)) -> dict:
     """The wheels' static sizing numbers of a scenario
-    (:func:`middeck.design.budgets.wheel_budget`):
+    (:func:`middeck.quantities.budgets.wheel_budget`):
     with the thrusters' pure-torque authority (zero with the thrusters off), along each wheel
     axis, and the dead band's wrench; ``peak_torque_D`` (3,) [N m] the peak disturbance torque
     per D axis the thrusters must also hold (from a run or a survey; in ``experiment`` mode add

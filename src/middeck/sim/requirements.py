@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import params
-from ..design import requirements as rq
+from ..quantities import requirements as rq
 from ..scenario.schema import Scenario
 
 AXES = ("x", "y", "z")
@@ -111,7 +111,7 @@ def speed_limit(scenario: Scenario) -> float:
 
 
 def runaway(scenario: Scenario) -> dict:
-    """Runaway safety of a scenario (:func:`middeck.design.requirements.runaway`): every
+    """Runaway safety of a scenario (:func:`middeck.quantities.requirements.runaway`): every
     working thruster stuck full on in the worst combination, over
     ``requirements.runaway_distance_m``, against ``requirements.impact_energy_limit_J``."""
     _, dirs, _, _ = params.thruster_geometry(scenario)
@@ -178,7 +178,7 @@ def cooling_check(scenario: Scenario, air: dict | None = None) -> Check | None:
 
 
 def bang_bang_time(distance_m: float, authority_N: float, mass_kg: float) -> float:
-    """[s] rest-to-rest time at full thrust (:func:`middeck.design.requirements.bang_bang_time`)."""
+    """[s] rest-to-rest time at full thrust (:func:`middeck.quantities.requirements.bang_bang_time`)."""
     return float(rq.bang_bang_time(distance_m, authority_N, mass_kg))
 
 
