@@ -1,7 +1,8 @@
 """The layers (docs/design.md): what may import what, and the declarations they rest on.
 
 From the bottom: ``data`` and ``bundles`` (facts and field tables, importing nothing of middeck's),
-``core`` (physics), ``engine`` (the integrators), ``quantities`` (design quantities of bundles), ``io`` and
+``core`` (physics), ``engine`` (the integrators), ``quantities`` (design quantities of bundles),
+``io`` and
 ``scenario`` (files and settings as data), ``airflow`` (field files), ``params`` (settings to
 bundles), ``sim``, ``plots``, ``sweep``, ``verification``, ``reporting``, ``cli``.
 """
@@ -25,7 +26,10 @@ ALLOWED = {
     "scenario": {"core", "data", "io"},
     "airflow": {"core", "data", "io", "_version"},
     "params": {"scenario", "core", "engine", "quantities", "bundles", "data", "airflow", "io"},
-    "sim": {"params", "scenario", "core", "engine", "quantities", "bundles", "data", "io", "_version"},
+    "sim": {
+        *("params", "scenario", "core", "engine", "quantities", "bundles", "data", "io"),
+        "_version",
+    },
     "plots": {"sim", "params", "scenario", "core", "engine", "quantities", "bundles", "data", "io"},
     "sweep": {
         *("sim", "params", "scenario", "core", "engine", "quantities", "bundles", "data", "io"),

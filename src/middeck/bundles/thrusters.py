@@ -69,7 +69,7 @@ THRUSTER_SET = (
 ThrusterSet = bundle(
     "ThrusterSet",
     THRUSTER_SET,
-    "What the thrusters can do, for the design quantities of :mod:`middeck.quantities`: their map,\n"
+    "What the thrusters can do, for :mod:`middeck.quantities`: their map,\n"
     "their force box and, with the plenum model, the air system that couples them\n"
     "(:func:`middeck.params.thrusters.thruster_set`).",
     __name__,

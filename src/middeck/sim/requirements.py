@@ -178,7 +178,8 @@ def cooling_check(scenario: Scenario, air: dict | None = None) -> Check | None:
 
 
 def bang_bang_time(distance_m: float, authority_N: float, mass_kg: float) -> float:
-    """[s] rest-to-rest time at full thrust (:func:`middeck.quantities.requirements.bang_bang_time`)."""
+    """[s] rest-to-rest time at full thrust
+    (:func:`middeck.quantities.requirements.bang_bang_time`)."""
     return float(rq.bang_bang_time(distance_m, authority_N, mass_kg))
 
 
