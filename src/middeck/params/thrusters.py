@@ -324,9 +324,9 @@ def deadband_wrench(s: Scenario) -> np.ndarray:
     Each valve stops within ``thrusters.motor.deadband_v / control.servo_gain_v_per_m`` of its
     target; the thrust slopes are those of the force table (per thruster, its largest over the
     travel) or, with the plenum model, the coupled Jacobian of every thrust on every valve at
-    :data:`~middeck.quantities.budgets.DEADBAND_SAMPLES` valve states. Zero without thrusters, a
-    dead
-    band or the valve servo (the thesis's voltage drive has no position loop to stop within).
+    :data:`~middeck.quantities.budgets.DEADBAND_SAMPLES` valve states. Zero without thrusters,
+    a dead band or the valve servo (the thesis's voltage drive has no position loop to stop
+    within).
     """
     from ..core.thruster import deadband_wrench_bound
 
