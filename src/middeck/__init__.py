@@ -79,3 +79,17 @@ __all__ = [
     "survey",
     "verify",
 ]
+
+
+def design(scenario, spec=None, envelope=None, **kwargs):
+    """The cheapest design that passes the envelope; see :func:`middeck.synthesis.design`."""
+    from .synthesis import design as _design
+
+    return _design(scenario, spec, envelope, **kwargs)
+
+
+def operating_region(scenario, envelope=None, **kwargs):
+    """Where a fixed design passes; see :func:`middeck.synthesis.region.operating_region`."""
+    from .synthesis.region import operating_region as _region
+
+    return _region(scenario, envelope, **kwargs)

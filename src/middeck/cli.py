@@ -126,6 +126,32 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="use a running Dask cluster")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
 
+    p = sub.add_parser(
+        "design",
+        help="the cheapest design that passes the envelope, or the region fixed hardware passes",
+    )
+    _scenario_args(p)
+    p.add_argument("--design", metavar="FILE", help="the design table (default: [design])")
+    p.add_argument(
+        "--envelope", metavar="FILE", help="the envelope (default: the scenario's [envelope])"
+    )
+    p.add_argument(
+        "--region",
+        action="store_true",
+        help="map where the present design passes (default when there is no [design])",
+    )
+    p.add_argument("--out", metavar="DIR", help="write design.json, design.toml and candidates")
+    p.add_argument("--force", action="store_true", help="overwrite a design result in DIR")
+    p.add_argument(
+        "--workers",
+        type=int,
+        metavar="N",
+        help="confirmation runs on N local Dask workers (default 1: in this process)",
+    )
+    p.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="use a running Dask cluster")
+    p.add_argument("--no-confirm", action="store_true", help="screened only: no closed loop")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+
     p = sub.add_parser("report", help="the design report: a self-contained HTML page")
     _scenario_args(p)
     _out_args(p)
@@ -833,6 +859,97 @@ def cmd_verify(args):
     return result.exit_code
 
 
+def cmd_design(args):
+    from .synthesis import design
+    from .synthesis import spec as spec_mod
+    from .verification import EnvelopeError
+    from .verification import envelope as ev
+
+    scenario = load_from_args(args)
+    if args.workers is not None and not 1 <= args.workers <= 256:
+        raise UsageError(f"--workers: must be 1-256 (got {args.workers})")
+    if args.workers is not None and args.scheduler:
+        raise UsageError("--workers and --scheduler exclude each other")
+    if args.scheduler:
+        _check_scheduler(args.scheduler)
+    env = ev.load_file(args.envelope, scenario) if args.envelope else ev.of_scenario(scenario)
+    if env is None:
+        raise EnvelopeError(
+            "envelope", "the scenario has no [envelope]; add one or give --envelope FILE"
+        )
+    problem = None
+    if not args.region:
+        if args.design:
+            problem = spec_mod.load_file(args.design, scenario)
+        else:
+            problem = spec_mod.of_scenario(scenario)
+    folder = _output(args, "design") if args.out is not None else None  # checked first
+    progress = (
+        None if args.quiet else (lambda m: print(f"design: {m}", file=sys.stderr, flush=True))
+    )
+    if problem is None:
+        return _region(args, scenario, env, folder, progress)
+    workers = 1 if args.workers is None and not args.scheduler else args.workers
+
+    def run():
+        return design(
+            scenario,
+            problem,
+            env,
+            workers=workers,
+            scheduler=args.scheduler,
+            progress=progress,
+            confirm=not args.no_confirm,
+        )
+
+    if folder is None:
+        result = run()
+        _say("\n".join(result.text()))
+        return result.exit_code
+    from .io.atomic import write_json, write_text
+
+    extends = args.file if args.file is not None else args.preset
+    if args.file is not None:
+        extends = str(Path(args.file).resolve())
+    with folder as out:
+        result = run()
+        write_json(out.path / "design.json", result.to_dict())
+        write_text(out.path / "design.toml", result.toml(extends))
+        write_json(out.path / "candidates.json", [_candidate(j) for j in result.candidates])
+    _say("\n".join(result.text()))
+    shown = Path(args.out)
+    _say(f"wrote {shown / 'design.json'}, {shown / 'design.toml'} and {shown / 'candidates.json'}")
+    return result.exit_code
+
+
+def _candidate(j) -> dict:
+    import math
+
+    return {
+        "design": {k: (v if not hasattr(v, "item") else v.item()) for k, v in j.design.items()},
+        "objective": j.objective if math.isfinite(j.objective) else None,
+        "worst_slack": j.worst if math.isfinite(j.worst) else None,
+        "error": j.error or None,
+    }
+
+
+def _region(args, scenario, env, folder, progress):
+    from .synthesis.region import operating_region
+
+    if folder is None:
+        region = operating_region(scenario, env, progress=progress)
+        _say("\n".join(region.text()))
+        return region.exit_code
+    from .io.atomic import write_json
+
+    with folder as out:
+        region = operating_region(scenario, env, progress=progress)
+        write_json(out.path / "region.json", region.to_dict())
+    _say("\n".join(region.text()))
+    _say(f"wrote {Path(args.out) / 'region.json'}")
+    return region.exit_code
+
+
 def cmd_fit_thruster(args):
     from .core.thruster import ForceCurve
     from .scenario.loader import read_csv_table
@@ -967,6 +1084,7 @@ COMMANDS = {
     "run": cmd_run,
     "fit-thruster": cmd_fit_thruster,
     "verify": cmd_verify,
+    "design": cmd_design,
     "fit-air-system": cmd_fit_air_system,
     "sweep": cmd_sweep,
     "report": cmd_report,

@@ -72,7 +72,7 @@ class Memo:
 MEMO_MAX_BYTES = 80e6
 """[bytes] the most the memo keeps of large values (host propagations of short runs)."""
 
-MEMO = Memo(16384, MEMO_MAX_BYTES)
+MEMO = Memo(65536, MEMO_MAX_BYTES)
 """The program's memo (builders, the host propagation of short runs, the screening model)."""
 
 

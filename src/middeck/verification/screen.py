@@ -147,6 +147,21 @@ def worst_peaks(case: Case) -> list[AxisPeak]:
     return out
 
 
+def signed_peaks(case: Case) -> np.ndarray:
+    """(6, 2) the largest total disturbance along +e_a (column 0) and -e_a (column 1) of each
+    wrench axis, over time and every subset of the optional fans (exact, as
+    :func:`worst_peaks`); zero where none pushes that way."""
+    out = np.zeros((6, 2))
+    for a in range(6):
+        for j, s in enumerate((1.0, -1.0)):
+            h = s * case.host[:, a]
+            top = float(h.max()) if h.size else 0.0
+            contrib = s * case.optional[:, a] if case.optional.size else np.zeros(0)
+            val = top + s * float(case.fixed[a]) + float(contrib[contrib > 0].sum())
+            out[a, j] = max(val, 0.0)
+    return out
+
+
 def wrench_at(case: Case, ax: AxisPeak) -> np.ndarray:
     """(6,) the total disturbance at an axis peak's time with its fans."""
     on = np.array([n in ax.fans for n in case.optional_names], dtype=bool)
@@ -190,6 +205,10 @@ def directional_margin(b: np.ndarray, lo: np.ndarray, hi: np.ndarray, w: np.ndar
         return math.inf
     return max(float(res.x[-1]), 0.0) if res.status == 0 else 0.0
 
+
+HOST_PROPAGATIONS = 0
+"""How many host parts the screening model has propagated in this process (a counter for the
+benchmarks: a distinct host-side point costs one, whatever the designs screened there)."""
 
 AUTHORITY_READS = ("thrusters", "freeflyer", "requirements", "allocation", "cabin.density")
 """What the thrusters' authority and runaway read (:func:`middeck.params.axis_authority`,
@@ -292,6 +311,8 @@ class Screen:
         )
 
     def _host_part(self, overrides: dict) -> tuple[np.ndarray, np.ndarray]:
+        global HOST_PROPAGATIONS
+        HOST_PROPAGATIONS += 1
         s = fast_apply(
             self.scenario(overrides),
             {
@@ -408,6 +429,15 @@ class Screen:
             return (case, worst_peaks(case))
 
         return memo.MEMO.get(("screen-disturbance", key), make)
+
+    def loads(self, overrides: dict) -> np.ndarray:
+        """(6, 2) [N, N m] the disturbance along +-e_a at a point, divided by its density
+        ratio: the pure force and torque authority at the reference density that the thrusters
+        need for a margin of 1 there (:func:`signed_peaks`; the authority scales with the
+        density)."""
+        s = _Lazy(self, overrides)
+        dist, _ = self._disturbance(overrides, s)
+        return signed_peaks(dist) / params.density_ratio(s)
 
     def case(self, overrides: dict) -> Case:
         """The screened case at a point given as overrides of the base."""

@@ -70,10 +70,15 @@ class Candidate:
 
 @dataclass
 class SearchResult:
+    """What the search found: each requirement's candidates (worst first), every evaluation as
+    ``(requirement, value, x, outer, inner, fans)``, and per evaluated point ``(x, outer,
+    inner, loads)`` with :meth:`~middeck.verification.screen.Screen.loads` (6, 2)."""
+
     candidates: dict[str, list[Candidate]]
     records: list[tuple]
     evaluations: int
     screen: Screen
+    loads: list[tuple] = field(default_factory=list)
 
 
 def _slack(key: str, value: float, scenario: Scenario) -> float:
@@ -117,8 +122,12 @@ def search(
         x[flyer_idx] = xf
         return x
 
+    loads: list[tuple] = []  # (x, outer, inner, loads (6, 2)) per evaluated point
+
     def evaluate(x, outer, inner) -> tuple[dict, list]:
-        vals, peaks, _ = screen.values(env.point_overrides(x, outer, inner))
+        ov = env.point_overrides(x, outer, inner)
+        vals, peaks, _ = screen.values(ov)
+        loads.append((np.array(x, dtype=float), outer, inner, screen.loads(ov)))
         return vals, peaks
 
     def record(x, outer, inner, vals, peaks):
@@ -273,4 +282,4 @@ def search(
     ordered = sorted(worst_slack.values(), key=lambda v: v[0])
     tightest = [min(rows, key=lambda r: _slack(r[0], r[1], base)) for _, rows in ordered]
     candidates["disturbed"] = pick(tightest, "disturbed", lambda r: _slack(r[0], r[1], base))
-    return SearchResult(candidates, records, screen.evaluations, screen)
+    return SearchResult(candidates, records, screen.evaluations, screen, loads)

@@ -51,7 +51,7 @@ from .disturbances import (  # noqa: F401
     SrpSettings,
     Toggle,
 )
-from .envelope import EnvelopeTable
+from .envelope import DesignTable, EnvelopeTable
 from .freeflyer import (  # noqa: F401
     THESIS_DICE_INERTIA,
     FreeFlyer,
@@ -143,6 +143,9 @@ class Scenario(Section):
     wheels: Wheels = Wheels()
     envelope: EnvelopeTable | None = Field(
         None, description="the operating envelope that middeck verify searches"
+    )
+    design: DesignTable | None = Field(
+        None, description="the design variables and objective that middeck design searches"
     )
 
     @model_validator(mode="after")

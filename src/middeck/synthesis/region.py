@@ -1,0 +1,248 @@
+"""The operating region of hardware that cannot change: where over the envelope it passes.
+
+Over two envelope dimensions (altitude against cabin pressure by default), one map per option of
+the attitude dimension, the worst normalised slack of the screened requirements (each axis's
+authority margin and the margin along the worst disturbance against ``min_margin``, the runaway
+energy against its limit) over every other dimension: continuous ones on
+:data:`OTHER_SAMPLES` points each, discrete ones enumerated, the fans' subset exact. The grid is
+refined at the boundary: along the first dimension, each pair of neighbouring cells of which one
+passes and one fails is bisected :data:`REFINE` times. The margin along the worst disturbance is
+taken at each cell's worst combination of the other dimensions (a linear programme per axis).
+
+The statement names, per attitude, where the design passes: everywhere, nowhere, or above (or
+below) a boundary value of the first dimension at each value of the second.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..scenario.schema import Scenario
+from ..verification import envelope as ev_mod
+from ..verification.envelope import Envelope, EnvelopeError
+from ..verification.screen import AXIS_KEYS, Screen, directional_margin, wrench_at
+
+GRID = (9, 5)
+"""Cells along the first and the second dimension."""
+OTHER_SAMPLES = 7
+"""Samples of each other continuous dimension (both ends included)."""
+REFINE = 5
+"""Bisections of each boundary interval along the first dimension."""
+
+SURFACE_WORDS = {
+    1: "nose",
+    2: "tail",
+    3: "payload bay",
+    4: "belly",
+    5: "starboard side",
+    6: "port side",
+}
+"""The host's surfaces in words (MODEL.md section 2)."""
+
+
+def attitude_words(option) -> str:
+    """An attitude option of the envelope in words (``belly forward, tail to Earth``)."""
+    if isinstance(option, dict):
+        f, e = option.get("forward_surface"), option.get("earth_surface")
+        if f in SURFACE_WORDS and e in SURFACE_WORDS:
+            return f"{SURFACE_WORDS[f]} forward, {SURFACE_WORDS[e]} to Earth"
+        if "euler321_deg" in option:
+            return f"Euler 3-2-1 {option['euler321_deg']} deg"
+    return str(option)
+
+
+@dataclass
+class Map:
+    """The worst slack over one attitude: ``slack[i, j]`` at ``a[i]``, ``b[j]`` (>= 0 passes)."""
+
+    attitude: object
+    a: np.ndarray
+    b: np.ndarray
+    slack: np.ndarray
+    boundary: list = field(default_factory=list)  # (b value, a boundary value, "above"/"below")
+
+    @property
+    def words(self) -> str:
+        return attitude_words(self.attitude)
+
+
+@dataclass
+class Region:
+    scenario: str
+    dims: tuple[str, str]
+    maps: list[Map]
+    evaluations: int = 0
+
+    @property
+    def everywhere(self) -> bool:
+        return all(np.all(m.slack >= 0) for m in self.maps)
+
+    @property
+    def exit_code(self) -> int:
+        return 0 if self.everywhere else 1
+
+    def statement(self, m: Map) -> str:
+        a, b = self.dims
+        if np.all(m.slack >= 0):
+            return f"passes in {m.words} attitude over the whole {a} x {b} range"
+        if np.all(m.slack < 0):
+            return f"fails in {m.words} attitude everywhere in {a} x {b}"
+        parts = []
+        for bv, av, side in m.boundary:
+            if side == "none":
+                parts.append(f"nowhere at {b} = {bv:g}")
+            elif side == "all":
+                parts.append(f"at any {a} at {b} = {bv:g}")
+            else:
+                parts.append(f"only {side} {a} = {av:.4g} at {b} = {bv:g}")
+        return f"passes in {m.words} attitude " + "; ".join(parts)
+
+    def text(self) -> list[str]:
+        out = [f"operating region of {self.scenario} over {self.dims[0]} x {self.dims[1]}"]
+        for m in self.maps:
+            out.append("  " + self.statement(m))
+        out.append(
+            "PASS: the design passes the whole envelope (screened)"
+            if self.everywhere
+            else "FAIL: the design passes only in the region above (screened)"
+        )
+        return out
+
+    def to_dict(self) -> dict:
+        return {
+            "kind": "region",
+            "scenario": self.scenario,
+            "dims": list(self.dims),
+            "everywhere": self.everywhere,
+            "maps": [
+                {
+                    "attitude": m.attitude,
+                    "attitude_words": m.words,
+                    "a": m.a.tolist(),
+                    "b": m.b.tolist(),
+                    "slack": [
+                        [None if not math.isfinite(v) else float(v) for v in row] for row in m.slack
+                    ],  # fmt: skip
+                    "boundary": [list(x) for x in m.boundary],
+                    "statement": self.statement(m),
+                }
+                for m in self.maps
+            ],
+            "evaluations": self.evaluations,
+        }
+
+
+def _dims(env: Envelope, dims) -> tuple:
+    cont = {d.key: d for d in env.continuous if d.kind == "range"}
+    if dims is None:
+        if "orbit.altitude_km" in cont and "cabin.pressure_psi" in cont:
+            dims = ("orbit.altitude_km", "cabin.pressure_psi")
+        else:
+            dims = tuple(list(cont)[:2])
+    if len(dims) != 2 or any(d not in cont for d in dims):
+        raise EnvelopeError(
+            "--region",
+            f"needs two range dimensions of the envelope (have {sorted(cont) or 'none'})",
+        )
+    return cont[dims[0]], cont[dims[1]]
+
+
+def operating_region(
+    scenario: Scenario,
+    envelope: Envelope | dict | None = None,
+    dims: tuple[str, str] | None = None,
+    grid: tuple[int, int] = GRID,
+    progress=None,
+) -> Region:
+    """Map where ``scenario`` passes its screened requirements over ``envelope`` (module notes)."""
+    if envelope is None:
+        env = ev_mod.of_scenario(scenario)
+        if env is None:
+            raise EnvelopeError("envelope", "the scenario has no [envelope]; give one")
+    elif isinstance(envelope, dict):
+        env = ev_mod.parse(envelope, scenario)
+    else:
+        env = envelope
+    base = scenario.model_copy(update={"envelope": None, "design": None})
+    da, db = _dims(env, dims)
+    attitude = next((d for d in env.dimensions if d.key == "host.attitude"), None)
+    others_c = [d for d in env.continuous if d not in (da, db)]
+    others_d = [d for d in env.dimensions if d.kind == "choice" and d is not attitude]
+    screen = Screen(base, env.screen_dt_s, env.subset.options if env.subset else ())
+    req = base.requirements
+    samples = []
+    for d in others_c:
+        axes = [np.linspace(lo, hi, OTHER_SAMPLES) for lo, hi in zip(d.low, d.high, strict=True)]
+        samples.append([d.overrides(list(v)) for v in itertools.product(*axes)])
+    for d in others_d:
+        samples.append([d.overrides(k) for k in range(len(d.options))])
+    combos = [dict(kv for part in c for kv in part.items()) for c in itertools.product(*samples)]
+
+    def slack(ov: dict) -> float:
+        """The worst normalised slack at a point over the other dimensions."""
+        worst, worst_case = math.inf, None
+        for extra in combos:
+            point = {**ov, **extra}  # the fans' subset is exact per axis in the screen
+            vals, peaks, case = screen.values(point)
+            s = min(vals[k] / req.min_margin for k in AXIS_KEYS) - 1.0
+            s = min(s, 1.0 - vals["runaway_energy"] / req.impact_energy_limit_J)
+            if s < worst:
+                worst, worst_case = s, (point, peaks, case)
+        point, peaks, case = worst_case
+        _, _, (b, lo, hi) = screen.authority(point, screen.scenario(point))
+        direction = min(
+            (directional_margin(b, lo, hi, wrench_at(case, ax)) for ax in peaks if ax.peak > 0),
+            default=math.inf,
+        )
+        return min(worst, direction / req.min_margin - 1.0)
+
+    options = attitude.options if attitude is not None else [None]
+    a_vals = np.linspace(da.low[0], da.high[0], grid[0])
+    b_vals = np.linspace(db.low[0], db.high[0], grid[1])
+    maps = []
+    for n, opt in enumerate(options):
+        att = attitude.overrides(n) if attitude is not None else {}
+        if progress:
+            progress(f"mapping {attitude_words(opt) if opt is not None else 'the envelope'}")
+        table = np.empty((grid[0], grid[1]))
+        for i, av in enumerate(a_vals):
+            for j, bv in enumerate(b_vals):
+                table[i, j] = slack({**att, da.key: float(av), db.key: float(bv)})
+        m = Map(opt, a_vals, b_vals, table)
+        for j, bv in enumerate(b_vals):
+
+            def at(av, bv=bv, att=att):
+                return slack({**att, da.key: float(av), db.key: float(bv)})
+
+            edge, side = _boundary(a_vals, table[:, j], at)
+            m.boundary.append((float(bv), edge, side))
+        maps.append(m)
+    return Region(scenario.name, (da.key, db.key), maps, screen.evaluations)
+
+
+def _boundary(a_vals, column, slack_at) -> tuple[float, str]:
+    """(the boundary value of the first dimension, which side passes) along one column,
+    refined by bisection; ``("all")`` or ``("none")`` when the column does not change."""
+    ok = column >= 0
+    if ok.all():
+        return (math.nan, "all")
+    if not ok.any():
+        return (math.nan, "none")
+    # the first change from failing to passing (or back), refined
+    for i in range(len(a_vals) - 1):
+        if ok[i] != ok[i + 1]:
+            lo, hi = a_vals[i], a_vals[i + 1]
+            ok_lo = ok[i]
+            for _ in range(REFINE):
+                mid = 0.5 * (lo + hi)
+                if (slack_at(mid) >= 0) == ok_lo:
+                    lo = mid
+                else:
+                    hi = mid
+            edge = hi if not ok_lo else lo
+            return (float(edge), "above" if not ok_lo else "below")
+    return (math.nan, "none")
