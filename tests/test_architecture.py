@@ -39,9 +39,14 @@ ALLOWED = {
         *("sweep", "sim", "params", "scenario", "core", "engine", "quantities", "bundles", "data"),
         *("io", "_version"),
     },
+    "synthesis": {
+        *("verification", "sweep", "sim", "params", "scenario", "core", "engine"),
+        *("quantities", "bundles", "data", "io", "_version"),
+    },
     "warmup": {"sim", "params", "scenario", "core", "engine", "bundles", "data"},
     "reporting": {
-        *("verification", "sweep", "plots", "sim", "params", "scenario", "core", "engine"),
+        *("synthesis", "verification", "sweep", "plots", "sim", "params", "scenario", "core"),
+        "engine",
         *("quantities", "bundles", "data", "io", "airflow", "warmup", "_version"),
     },
     "cli": None,  # the top: anything

@@ -819,11 +819,12 @@ def cmd_report(args):
     return _strict(args, verdict["ok"])
 
 
-def cmd_verify(args):
-    from .verification import EnvelopeError, verify
+def _envelope_and_workers(args, scenario):
+    """The envelope of ``verify`` and ``design`` (``--envelope`` or the scenario's), with their
+    ``--workers`` and ``--scheduler`` checked first."""
+    from .verification import EnvelopeError
     from .verification import envelope as ev
 
-    scenario = load_from_args(args)
     if args.workers is not None and not 1 <= args.workers <= 256:
         raise UsageError(f"--workers: must be 1-256 (got {args.workers})")
     if args.workers is not None and args.scheduler:
@@ -835,6 +836,14 @@ def cmd_verify(args):
         raise EnvelopeError(
             "envelope", "the scenario has no [envelope]; add one or give --envelope FILE"
         )
+    return env
+
+
+def cmd_verify(args):
+    from .verification import verify
+
+    scenario = load_from_args(args)
+    env = _envelope_and_workers(args, scenario)
     folder = _output(args, "verify") if args.out is not None else None  # checked before the search
     progress = (
         None if args.quiet else (lambda m: print(f"verify: {m}", file=sys.stderr, flush=True))
@@ -862,21 +871,9 @@ def cmd_verify(args):
 def cmd_design(args):
     from .synthesis import design
     from .synthesis import spec as spec_mod
-    from .verification import EnvelopeError
-    from .verification import envelope as ev
 
     scenario = load_from_args(args)
-    if args.workers is not None and not 1 <= args.workers <= 256:
-        raise UsageError(f"--workers: must be 1-256 (got {args.workers})")
-    if args.workers is not None and args.scheduler:
-        raise UsageError("--workers and --scheduler exclude each other")
-    if args.scheduler:
-        _check_scheduler(args.scheduler)
-    env = ev.load_file(args.envelope, scenario) if args.envelope else ev.of_scenario(scenario)
-    if env is None:
-        raise EnvelopeError(
-            "envelope", "the scenario has no [envelope]; add one or give --envelope FILE"
-        )
+    env = _envelope_and_workers(args, scenario)
     problem = None
     if not args.region:
         if args.design:

@@ -67,8 +67,7 @@ def _preset_text(name: str) -> str:
 def preset(name: str, overrides: dict | None = None) -> Scenario:
     """The built-in preset ``name``, optionally with dotted-path overrides."""
     data = _resolve(_parse_toml(_preset_text(name), f"preset {name}"), None, {f"preset:{name}"})
-    data = apply_overrides(data, overrides or {})
-    return validate(_read_tables(data, None), source=name)
+    return _with_overrides(data, overrides, None, name)
 
 
 def load_scenario(path: str | Path, overrides: dict | None = None) -> Scenario:
@@ -81,8 +80,22 @@ def load_scenario(path: str | Path, overrides: dict | None = None) -> Scenario:
     except ReadError as exc:
         raise ScenarioError(str(path), str(exc)) from None
     data = _resolve(_parse_toml(text, str(path)), path.parent, {os.path.realpath(path)})
-    data = apply_overrides(data, overrides or {})
-    return validate(_read_tables(data, path.parent), source=str(path))
+    return _with_overrides(data, overrides, path.parent, str(path))
+
+
+def _with_overrides(data: dict, overrides: dict | None, base_dir, source: str) -> Scenario:
+    """The scenario of resolved ``data`` with dotted overrides. An override into a list the
+    file leaves at its default (``thrusters.units[2].force_scale`` in a scenario that lists no
+    thrusters) is applied to the validated scenario's full values."""
+    try:
+        merged = apply_overrides(data, overrides or {})
+    except ScenarioError:
+        if not overrides:
+            raise
+        full = validate(_read_tables(data, base_dir), source=source).to_dict()
+        merged = apply_overrides(full, overrides)  # (its tables are read already)
+        return validate(merged, source=source)
+    return validate(_read_tables(merged, base_dir), source=source)
 
 
 def _parse_toml(text: str, source: str, where: str | None = None) -> dict:
