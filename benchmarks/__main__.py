@@ -15,7 +15,7 @@ from pathlib import Path
 
 from .common import machine
 
-BENCHMARKS = ("B1", "B2", "B3", "B4", "B5", "B6")
+BENCHMARKS = ("B1", "B2", "B3", "B4", "B5", "B6", "B7")
 DEFAULT_OUT = "bench-results.json"
 
 
@@ -130,6 +130,17 @@ def judge(name: str, r: dict) -> tuple[bool | None, str]:
             ratio <= target,
             f"B6: air field (6 points) {ratio:.2f}x the analytic jets (target <= {target:g}x)",
         )
+    if name == "B7":
+        wall = r.get("wall_s")
+        if wall is None:
+            return None, "B7: not judged (no timing)"
+        target = r.get("target_s", 300.0)
+        return (
+            wall < target,
+            f"B7: design on the DICE study in {wall:.0f} s, host propagations "
+            f"{r['host_propagations']} for {r['distinct_host_points']} host points "
+            f"(target < {target:g} s)",
+        )
     return None, f"{name}: no target"
 
 
@@ -185,6 +196,10 @@ def main(argv=None) -> int:
         from . import b6_airfield
 
         results["B6"] = b6_airfield.run(quick=args.quick, repeats=3 if args.quick else 5)
+    if "B7" in wanted:
+        from . import b7_design
+
+        results["B7"] = b7_design.run(quick=args.quick)
     missed = []
     for name in sorted(wanted):
         results[name]["run"] = stamp

@@ -260,6 +260,10 @@ def checked(scenario, key: str = ""):
             from .verification import envelope as ev
 
             ev.of_scenario(scenario)
+        if scenario.design is not None:
+            from .synthesis import spec as design_spec
+
+            design_spec.of_scenario(scenario)  # every variable at its bounds
     except ScenarioError as exc:
         if not key:
             raise

@@ -258,6 +258,8 @@ class VerifyResult:
     seconds: dict
     candidates: object = None  # an xarray Dataset of the points evaluated
     worst_path: tuple | None = None  # (label, r_FC_C (T, 3) [m], t (T,) [s]) of the deciding run
+    search: object = None  # the SearchResult behind it (its points, for the thrust window)
+    envelope_spec: object = None  # the parsed Envelope
 
     @property
     def ok(self) -> bool:
@@ -473,6 +475,8 @@ def verify(
         _candidates_dataset(plist, values, result),
     )
     out.worst_path = _deciding_path(out, points, cf.RECORD_EVERY * base.simulation.dt_s)
+    out.search = result
+    out.envelope_spec = env
     return out
 
 
