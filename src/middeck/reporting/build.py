@@ -231,6 +231,8 @@ def build_report(
     out = Path(out)
     names = STEPS + (["comparison"] if compare is not None else []) + (["sweep"] if sweep else [])
     names += ["wheels"] if scenario.wheels.enabled else []
+    if envelope and scenario.envelope is not None:
+        names.insert(names.index("envelope") + 1, "what would make it pass")
     progress = _Steps(names, quiet)
     figs = {}
     cases = _Cases()
@@ -272,6 +274,12 @@ def build_report(
                 "result": result,
             }
         progress("envelope")
+        make_pass = None
+        if env_part is not None:
+            from .design_part import design_part
+
+            make_pass = design_part(scenario, env_part["result"], _png)
+            progress("what would make it pass")
 
         auth = np.asarray(hold["authority"]["force_N"] + hold["authority"]["torque_Nm"])
         scene = cabin_scene(scenario)
@@ -421,7 +429,9 @@ def build_report(
     )
     jenv.filters["fmt"] = _fmt
     jenv.filters["margin"] = _margin
-    sections = _section_numbers(comparison is not None, sweep_part is not None, wheels is not None)
+    sections = _section_numbers(
+        comparison is not None, sweep_part is not None, wheels is not None, make_pass is not None
+    )
     page = jenv.get_template("template.html").render(
         sec=sections,
         cabin=cabin,
@@ -457,6 +467,7 @@ def build_report(
         headline=headline,
         envelope=env_part,
         sweep_worse=sweep_worse,
+        make_pass=make_pass,
     )
     from ..io.atomic import clean_stale_temporaries
 
@@ -496,9 +507,12 @@ def _margin(x) -> str:
     return "-" if x is None else format_value(x)
 
 
-def _section_numbers(comparison: bool, sweep: bool, wheels: bool = False) -> dict[str, int]:
+def _section_numbers(
+    comparison: bool, sweep: bool, wheels: bool = False, make_pass: bool = False
+) -> dict[str, int]:
     """Every section's number, in page order (the verdict is 1)."""
-    order = ["verdict", "cabin", "environment", "sensitivity", "actuators"]
+    order = ["verdict"] + (["make_pass"] if make_pass else [])
+    order += ["cabin", "environment", "sensitivity", "actuators"]
     order += (["wheels"] if wheels else []) + ["control"]
     order += (["comparison"] if comparison else []) + (["sweep"] if sweep else [])
     order.append("provenance")

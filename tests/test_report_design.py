@@ -1,0 +1,111 @@
+"""The report's "What would make it pass" section, on a verdict that fails.
+
+The thrust window, the sizing chart and the operating region are each tested against brute force
+in test_design.py; here the section's own claims are checked: the window is the verdict's
+search (no second search), the chart's marked optimum passes its points and sits on their
+boundary (1 % less thrust fails one), and the page shows the section after the verdict.
+"""
+
+import re
+
+import numpy as np
+import pytest
+
+import middeck
+from middeck.reporting.build import _png
+from middeck.reporting.design_part import default_spec, design_part
+from middeck.synthesis import spec as spec_mod
+from middeck.synthesis.evaluate import Evaluator, Point
+from middeck.synthesis.window import thrust_window
+
+ENVELOPE = {
+    "maxiter": 3,
+    "seeds": 1,
+    "confirm": 1,
+    "orbit.altitude_km": {"low": 200.0, "high": 450.0},
+    "orbit.noon_time_s": {"low": 0.0, "high": 5700.0},
+    "cabin.pressure_psi": {"low": 10.2, "high": 14.7},
+    "host.attitude": [
+        {"forward_surface": 1, "earth_surface": 4},
+        {"forward_surface": 4, "earth_surface": 2},
+    ],
+}
+"""Both of DICE's attitudes over altitude, time of day and pressure: belly forward at 200 km
+fails."""
+
+
+@pytest.fixture(scope="module")
+def failing():
+    # the preset's 420 s: the Orbiter's free drift turns it over minutes (belly forward at
+    # 200 km its drag pitches it), so a shorter run would not see the worst disturbance
+    s = middeck.preset("dice-shuttle-1997").with_overrides({"envelope": ENVELOPE})
+    result = middeck.verify(s, workers=1)
+    assert not result.ok  # the case this section exists for
+    return s, result, design_part(s, result, _png)
+
+
+def test_the_window_is_the_verdicts_own_search(failing):
+    s, result, part = failing
+    base = s.model_copy(update={"envelope": None, "design": None})
+    again = thrust_window(base, result.envelope_spec, result.search)
+    assert [r["least"] for r in part["window"]] == [r.to_dict()["least"] for r in again]
+    assert len(part["window"]) == 9
+    # the verdict fails a force margin: some row's present authority is below its least
+    assert any(r["present"] < r["least"] for r in part["window"] if r["kind"] == "force")
+
+
+def test_the_charts_optimum_passes_and_is_on_the_boundary(failing):
+    s, result, part = failing
+    z = part["sizing"]
+    assert z["optimum"] is not None and z["optimum_objective"] > z["present_objective"]
+    base = s.model_copy(update={"envelope": None, "design": None})
+    table, _ = default_spec(base)
+    spec = spec_mod.parse(table, base)
+    env = result.envelope_spec
+    ev = Evaluator(base, spec, env.screen_dt_s, ())
+    points = {}
+    for cands in result.search.candidates.values():
+        for c in cands:
+            p = Point(dict(c.overrides))
+            points.setdefault(p.ident, p)
+    points = list(points.values())
+    assert z["points"] == len(points)
+    x = np.array([z["optimum"][v.name] for v in spec.continuous])
+    assert ev.judge(x, (), points).feasible
+    # on the boundary: 1 % less of every variable fails (an interior optimum would be a defect),
+    # unless a variable sits at its lower bound
+    lower = np.array([v.low for v in spec.continuous])
+    shrunk = np.maximum(lower, 0.99 * x)
+    assert not ev.judge(shrunk, (), points).feasible
+    # and no design on a coarse grid that passes costs less (screened, the same points)
+    grid = np.linspace(0.5, 4.0, 8)
+    cheaper = [
+        (a, b)
+        for a in grid
+        for b in grid
+        if ev.judge(np.array([a, b]), (), points).feasible
+        and ev.judge(np.array([a, b]), (), points).objective < z["optimum_objective"] * (1 - 1e-6)
+    ]
+    assert cheaper == []
+
+
+def test_the_region_names_the_failing_attitude(failing):
+    _, _, part = failing
+    lines = part["region"]
+    assert len(lines) == 2
+    assert lines[0].startswith("passes in nose forward") and "whole" in lines[0]
+    assert "belly forward" in lines[1] and "only above orbit.altitude_km" in lines[1]
+
+
+@pytest.mark.slow
+def test_the_page_shows_the_section_after_the_verdict(tmp_path):
+    s = middeck.preset("dice-shuttle-1997").with_overrides({"envelope": ENVELOPE})
+    html = middeck.report(s, tmp_path / "r").read_text()
+    assert html.index('id="verdict"') < html.index('id="make-it-pass"') < html.index('id="cabin"')
+    assert 'href="#make-it-pass"' in html and "2. What would make it pass" in html
+    numbers = [int(n) for n in re.findall(r"<h2>(\d+)\. ", html)]
+    assert numbers == list(range(1, len(numbers) + 1))
+    for alt in ("thrust window", "sizing chart", "operating region"):
+        assert f'alt="{alt}" src="data:image/png;base64,' in html
+    assert 'id="thrust-window"' in html and "too weak" in html
+    assert 'id="operating-region"' in html
