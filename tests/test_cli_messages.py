@@ -146,7 +146,9 @@ def test_bench_rejects_an_unknown_benchmark_and_writes_nothing(capsys, tmp_path,
     monkeypatch.chdir(tmp_path)
     code, _, err = run(capsys, "bench", "--only", "B9")
     assert code == 2
-    assert err.strip() == "error: --only: unknown benchmark B9; choose from B1, B2, B3, B4, B5, B6, B7"
+    assert (
+        err.strip() == "error: --only: unknown benchmark B9; choose from B1, B2, B3, B4, B5, B6, B7"
+    )
     code, _, err = run(capsys, "bench", "--only", "B2", "--out", str(tmp_path))
     assert code == 2 and "is a folder" in err
     assert list(tmp_path.iterdir()) == []
