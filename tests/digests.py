@@ -116,11 +116,52 @@ def _sweep_digest(path: Path) -> dict:
             return _dataset_digest(ds.load())
 
 
+ENV_FLAG = "MIDDECK_DIGESTS_PORTABLE"
+
+
+def portable_env() -> dict:
+    """The environment the digests are computed in: numpy's AVX-512 kernels switched off.
+
+    numpy dispatches its ufuncs (``exp``, ``sin``, ...) to AVX-512 code where the CPU has it, and
+    those round differently in the last bit from the AVX2 ones; the difference grows through a
+    run. With them off, an AVX-512 machine gives the digests an AVX2 machine records (checked on
+    this project's machines: the recorded digests were made on one without AVX-512).
+    """
+    import os
+
+    from numpy._core._multiarray_umath import __cpu_features__
+
+    off = [k for k, on in __cpu_features__.items() if on and ("AVX512" in k or k == "X86_V4")]
+    env = dict(os.environ)
+    if off:
+        env["NPY_DISABLE_CPU_FEATURES"] = " ".join(off)
+    env[ENV_FLAG] = "1"
+    return env
+
+
+def compute_portable() -> dict:
+    """:func:`compute` in a fresh process under :func:`portable_env` (its sweeps' workers too)."""
+    import subprocess
+
+    proc = subprocess.run(
+        [sys.executable, str(Path(__file__).resolve())],
+        env=portable_env(),
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    if proc.returncode != 0:
+        raise RuntimeError(f"tests/digests.py exited {proc.returncode}:\n{proc.stderr[-4000:]}")
+    return json.loads(proc.stdout)
+
+
 def main(argv=None) -> int:
+    import os
+
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--write", action="store_true", help=f"write {DATA.relative_to(ROOT)}")
     args = ap.parse_args(argv)
-    got = compute()
+    got = compute() if os.environ.get(ENV_FLAG) == "1" else compute_portable()
     if args.write:
         DATA.parent.mkdir(parents=True, exist_ok=True)
         import subprocess

@@ -709,9 +709,11 @@ def test_import_int_ball2_pcd_series(tmp_path, capsys):
         _pcd(pcd / f"jpm_airflow_{100 * k:08d}.pcd", pts, _smooth(pts) * (1 + 0.1 * k))
     out = tmp_path / "jem.nc"
     code = cli.main(["airflow", "import", str(pcd), "--out", str(out), "--time-from-name", "ms"])
-    text = capsys.readouterr().out
+    text, err = capsys.readouterr()
     assert code == 0, text
     assert "imported 4 steps of" in text and "time        0 .. 0.3 s every 0.1 s" in text
+    # progress on stderr: the first and the last step at least (silent for a minute before)
+    assert "airflow import: gridding step 1 of 4" in err and "gridding step 4 of 4" in err
     assert "coverage    100.0 % of nodes inside" in text and "held out" in text
     with open_field(out) as info:
         assert info.n_times == 4

@@ -80,6 +80,9 @@ def test_survey_writes_results(capsys, tmp_path):
     )
     assert code == 0, err
     assert "peak |F| [N]" in text
+    # the first line says what the survey did: the preset drifts open loop from home
+    first = text.splitlines()[0]
+    assert first.startswith("survey of ") and "drifting open loop" in first
     ds = xr.open_dataset(out / "survey.nc")
     assert ds.sizes["time"] == 61 and list(ds.axis.values) == ["x", "y", "z"]
     assert "force_air_jets" in ds and "host_torque_gravity_gradient" in ds
@@ -90,7 +93,7 @@ def test_survey_writes_results(capsys, tmp_path):
     # a second run into the same folder needs --force
     code, _, err = run(capsys, "survey", "--preset", "dice-shuttle-1997", "--out", str(out))
     assert code == 2 and "--force" in err
-    code, _, _ = run(
+    code, text, _ = run(
         capsys,
         "survey",
         "--preset",
@@ -100,8 +103,10 @@ def test_survey_writes_results(capsys, tmp_path):
         "--duration",
         "30",
         "--force",
+        "--set",
+        "survey.trajectory=home",
     )
-    assert code == 0
+    assert code == 0 and "held at home" in text.splitlines()[0]
 
 
 def test_thesis_survey_writes_the_figure_set(capsys, tmp_path):

@@ -121,6 +121,17 @@ def test_warmup_compiles_then_says_nothing_is_left(capsys):
     assert (code, out.strip()) == (0, "the kernels are compiled already; nothing to do")
 
 
+def test_warmup_shows_each_step_and_a_heartbeat():
+    # a line as each of the four steps ends, and one every `every_s` while a step runs (the
+    # first warmup in a fresh venv compiled for two minutes with nothing on the screen)
+    lines = []
+    wu.warmup(progress=lines.append, every_s=0.001)
+    steps = [x for x in lines if x.strip()[:3] in ("1/4", "2/4", "3/4", "4/4")]
+    assert [x.split()[0] for x in steps] == ["1/4", "2/4", "3/4", "4/4"], lines
+    assert "survey of dice-shuttle-1997" in steps[0] and "closed loop of iss-freeflyer" in steps[3]
+    assert any("still compiling the" in x for x in lines)  # the heartbeat names the step
+
+
 def test_fit_thruster_example_csv(capsys):
     code, out, err = run(capsys, "fit-thruster", str(ROOT / "examples" / "thruster-force.csv"))
     assert code == 0, err

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from numpy.testing import assert_allclose
 
 import middeck
 from middeck import cli
@@ -241,6 +242,35 @@ def test_the_design_toml_and_the_set_lines_pass_verify_on_their_own(tmp_path, ca
     bad = _write_design_scenario(tmp_path / "b", high=1.2)
     assert cli.main(["design", str(bad), "--no-confirm", "--quiet"]) == 1
     assert "NO DESIGN" in capsys.readouterr().out
+
+
+def test_a_sampled_region_is_a_subset_of_the_exhaustive_one_and_says_so(base):
+    # 3 noon times x 2 atmospheres x 2 jet models = 12 combinations of the other dimensions:
+    # exhaustive by default; with max_combinations = 4, a sample of 6 of the 12 narrowed to 3.
+    # Every sampled combination lies on the exhaustive lattice, so at every cell the sampled
+    # slack is >= the exhaustive one (never more pessimistic), and the text says it was sampled.
+    from middeck.synthesis import region as reg
+
+    env = {
+        "seeds": 1,
+        "confirm": 1,
+        "step": "",
+        "orbit.altitude_km": {"low": 200.0, "high": 300.0},
+        "cabin.pressure_psi": {"low": 10.2, "high": 14.7},
+        "orbit.noon_time_s": [0.0, 2550.0, 5100.0],
+        "disturbances.atmosphere.model": ["heald1997", "nrlmsis"],
+        "disturbances.air_jets.model": ["momentum", "heald1997"],
+        "host.attitude": [BELLY],
+    }
+    full = reg.operating_region(base, env, grid=(3, 2))
+    part = reg.operating_region(base, env, grid=(3, 2), max_combinations=4, samples=6, keep=3)
+    assert full.others.exhaustive and full.others.combinations == 12
+    assert not part.others.exhaustive and part.others.sampled == 6 and part.others.used <= 3
+    assert np.all(part.maps[0].slack >= full.maps[0].slack - 1e-12)
+    assert "sampled" in " ".join(part.text()) and "all 12 combinations" in " ".join(full.text())
+    # keeping every sampled combination equals the exhaustive map when the sample is the lattice
+    whole = reg.operating_region(base, env, grid=(3, 2), max_combinations=4, samples=12, keep=12)
+    assert_allclose(whole.maps[0].slack, full.maps[0].slack, rtol=0, atol=1e-12)
 
 
 def test_the_region_boundary_agrees_with_verify_inside_and_outside(base):

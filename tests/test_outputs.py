@@ -44,7 +44,10 @@ def _check_cf(ds):
     for name, v in ds.variables.items():
         assert v.attrs.get("long_name"), name
         if v.dtype.kind == "f":
-            assert "units" in v.attrs or "units_each" in v.attrs, name
+            if name in ("requirement_value", "requirement_limit"):  # mixed units: per element
+                assert "units" not in v.attrs and "requirement_unit" in ds.coords, name
+            else:
+                assert "units" in v.attrs, name
         if "standard_name" in v.attrs:
             assert v.attrs["standard_name"] in CF_STANDARD_NAMES, name
 

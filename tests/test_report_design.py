@@ -92,7 +92,7 @@ def test_the_charts_optimum_passes_and_is_on_the_boundary(failing):
 def test_the_region_names_the_failing_attitude(failing):
     _, _, part = failing
     lines = part["region"]
-    assert len(lines) == 2
+    assert len(lines) == 3 and "all 28 combinations" in lines[2]  # exhaustive on DICE's preset
     assert lines[0].startswith("passes in nose forward") and "whole" in lines[0]
     assert "belly forward" in lines[1] and "only above orbit.altitude_km" in lines[1]
 
@@ -109,3 +109,16 @@ def test_the_page_shows_the_section_after_the_verdict(tmp_path):
         assert f'alt="{alt}" src="data:image/png;base64,' in html
     assert 'id="thrust-window"' in html and "too weak" in html
     assert 'id="operating-region"' in html
+
+
+def test_a_vector_envelope_point_is_written_out():
+    # the ISS envelope's attitude box is a vector: its point in the window table is a list (the
+    # report once stopped on it with "must be real number, not list")
+    from middeck.reporting.build import _fmt
+
+    assert _fmt([-4.0, -3.0, 0.123456], 3) == "[-4, -3, 0.123]"
+    assert (
+        _fmt({"forward_surface": 4, "earth_surface": 2})
+        == "{forward_surface = 4, earth_surface = 2}"
+    )
+    assert _fmt(["PM1-1"]) == "[PM1-1]" and _fmt(True) == "true" and _fmt(float("inf")) == "inf"

@@ -102,6 +102,39 @@ def test_parse_set(text, key, value):
 
 
 @pytest.mark.parametrize(
+    "text, value",
+    [
+        ("thrusters.failed=[PM1-1]", ["PM1-1"]),
+        ("thrusters.failed=[PM1-1, PM2-3]", ["PM1-1", "PM2-3"]),
+        ("disturbances.air_jets.fans_on=F1,F5", ["F1", "F5"]),
+        ("thrusters.failed=[]", []),
+        ('thrusters.failed=["PM1-1"]', ["PM1-1"]),  # quoted, as TOML
+        ("x.y=[1, 2.5]", [1, 2.5]),  # numbers stay numbers
+        ("x.y=[a, 2]", ["a", 2]),
+    ],
+)
+def test_set_takes_bare_words_in_a_list(text, value):
+    # a bare word is a string on its own (model=heald1997) and inside a list or after a comma
+    assert parse_set(text)[1] == value
+
+
+def test_surfaces_by_name_or_number():
+    s = middeck.preset("dice-shuttle-1997")
+    for forward, earth, codes in (
+        ("belly", "tail", (4, 2)),
+        ("Payload_Bay", "nose", (3, 1)),
+        ("-z", "+x", (4, 2)),
+        (4, 2, (4, 2)),
+    ):
+        t = s.with_overrides(
+            {"host.attitude.forward_surface": forward, "host.attitude.earth_surface": earth}
+        )
+        assert (t.host.attitude.forward_surface, t.host.attitude.earth_surface) == codes
+    with pytest.raises(ScenarioError, match=r"host.attitude.forward_surface.*4 belly.*'wing'"):
+        s.with_overrides({"host.attitude.forward_surface": "wing"})
+
+
+@pytest.mark.parametrize(
     "overrides, key, words",
     [
         ({"orbit.altitude_km": 119}, "orbit.altitude_km", "greater than 119"),
@@ -109,7 +142,7 @@ def test_parse_set(text, key, value):
         (
             {"host.attitude.earth_surface": 2},
             "host.attitude.earth_surface",
-            "allowed: [3, 4, 5, 6]",
+            "allowed: 3 payload bay, 4 belly, 5 starboard, 6 port",
         ),
         ({"host.mass_kg": -5}, "host.mass_kg", "greater than 0"),
         ({"freeflyer.mass_kg": 0}, "freeflyer.mass_kg", "greater than 0"),

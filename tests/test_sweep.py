@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
+import middeck
 from middeck import cli
 from middeck.scenario import ScenarioError
 from middeck.sweep import spec as sp
@@ -129,6 +130,19 @@ def test_sweep_store_resume_and_summary(sweep_file, tmp_path, capsys):
     assert cli.main(["sweep", "--summary", str(out)]) == 0
     text = capsys.readouterr().out
     assert "6 of 6 runs finished" in text and "margin force x" in text and "meet it" in text
+    # the swept keys are coordinates along run, and middeck.open_sweep can group by them
+    assert "orbit.altitude_km" in ds.coords and "orbit.altitude_km" not in ds.data_vars
+    ds3 = middeck.open_sweep(out)
+    by_alt = ds3.rms_position_error_m.groupby("orbit.altitude_km").mean()
+    alts = sorted(set(ds.params.values.tolist()), key=str)
+    assert by_alt.sizes["orbit.altitude_km"] == len(
+        {json.loads(p)["orbit.altitude_km"] for p in alts}
+    )
+    for alt in by_alt["orbit.altitude_km"].values:
+        want = ds.rms_position_error_m.values[ds["orbit.altitude_km"].values == alt].mean()
+        assert float(by_alt.sel({"orbit.altitude_km": alt})) == want
+    # requirement_value carries no non-standard attribute; its units are a coordinate
+    assert "units_each" not in ds.get("requirement_value", xr.DataArray()).attrs
 
 
 def test_existing_store_needs_resume_or_force(sweep_file, tmp_path, capsys):

@@ -78,6 +78,9 @@ __all__ = [
     "simulate",
     "survey",
     "verify",
+    "design",
+    "operating_region",
+    "open_sweep",
 ]
 
 
@@ -93,3 +96,10 @@ def operating_region(scenario, envelope=None, **kwargs):
     from .synthesis.region import operating_region as _region
 
     return _region(scenario, envelope, **kwargs)
+
+
+def open_sweep(path):
+    """A sweep store, its swept keys coordinates; see :func:`middeck.sweep.store.open_sweep`."""
+    from .sweep.store import open_sweep as _open
+
+    return _open(path)

@@ -217,6 +217,7 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--length-unit", default="m", choices=("m", "cm", "mm", "in", "ft"))
     q.add_argument("--speed-unit", default="m/s", choices=("m/s", "cm/s", "mm/s", "ft/min", "ft/s"))
     q.add_argument("--seed", type=int, default=0, metavar="N", help="held-out draw")
+    q.add_argument("--quiet", action="store_true", help="no progress lines")
     q = a.add_parser("show", help="extent, spacing, time span and speed statistics of a field")
     q.add_argument("field", metavar="FIELD", help="a NetCDF or Zarr field")
 
@@ -371,6 +372,13 @@ def cmd_check(args):
     _say("ok")
 
 
+SURVEY_WORDS = {
+    "drift": "drifting open loop from home (no control; survey.trajectory = drift)",
+    "home": "held at home (the free-flyer at rest at its home point; survey.trajectory = home)",
+}
+"""What a survey's trajectory does, in the first line of its output."""
+
+
 def cmd_survey(args):
     _positive(args.duration, "--duration")
     _positive(args.dt, "--dt")
@@ -404,8 +412,8 @@ def cmd_survey(args):
     _say(
         peak_table(
             summary,
-            f"survey of {scenario.name}: {summary['duration_s']:g} s at "
-            f"{summary['dt_s']:g} s, trajectory {summary['trajectory']}",
+            f"survey of {scenario.name}, {SURVEY_WORDS[summary['trajectory']]}: "
+            f"{summary['duration_s']:g} s at {summary['dt_s']:g} s",
         )
     )
     if summary["left_cabin_time_s"] is not None:
@@ -740,7 +748,7 @@ def cmd_warmup(args):
         _say("the kernels are compiled already; nothing to do")
         return
     _say(f"compiling the kernels with short runs of {', '.join(WARMUP_CASES)} ...")
-    took = warmup()
+    took = warmup(progress=_say)
     _say(f"compiled and cached in {took:.0f} s; later runs start at once")
 
 
@@ -999,6 +1007,9 @@ def cmd_airflow(args):
                 length_unit=args.length_unit,
                 speed_unit=args.speed_unit,
                 seed=args.seed,
+                progress=None
+                if args.quiet
+                else (lambda m: print(f"airflow import: {m}", file=sys.stderr, flush=True)),
             )
             for note in report.notes:
                 print(f"note: {_one_line(note)}", file=sys.stderr)

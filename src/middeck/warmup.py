@@ -1,6 +1,6 @@
 """Compile the kernels ahead (``middeck warmup``), and tell whether that is still to do.
 
-numba compiles the integrators the first time they run (about a minute on two cores) and keeps
+numba compiles the integrators the first time they run (one to two minutes on two cores) and keeps
 them in its on-disk cache (``cache=True``), so only the first run after an install, or after the
 source changed, waits. :func:`warmup` runs a few seconds of a survey and of a closed-loop run of
 each built-in free-flyer kind, which compiles and caches every kernel those commands use.
@@ -11,7 +11,7 @@ from __future__ import annotations
 import time
 
 COMPILING_NOTE = (
-    "compiling the kernels (first run only, about a minute; `middeck warmup` does it ahead)"
+    "compiling the kernels (first run only, one to two minutes; `middeck warmup` does it ahead)"
 )
 
 
@@ -43,16 +43,44 @@ WARMUP_CASES = ("dice-shuttle-1997", "iss-freeflyer")
 """Presets whose short runs compile every kernel (T-nozzles and single nozzles)."""
 
 
-def warmup() -> float:
-    """Run each warm-up case briefly (compiling and caching the kernels); returns [s] taken."""
+def warmup(progress=None, every_s: float = 15.0) -> float:
+    """Run each warm-up case briefly (compiling and caching the kernels); returns [s] taken.
+
+    ``progress`` (or None) is called with a line as each of the four steps starts and ends, and
+    every ``every_s`` seconds while one compiles (a step may take a minute with nothing else to
+    show).
+    """
+    import threading
+
     from .scenario import preset
     from .sim.run import simulate
     from .sim.survey import survey
 
     t0 = time.perf_counter()
-    for name in WARMUP_CASES:
-        s = preset(name)
-        dt = s.simulation.dt_s
-        survey(s, duration_s=10 * s.survey.dt_s)
-        simulate(s, duration_s=20 * dt * s.simulation.record_every)
+    steps = [(name, kind) for name in WARMUP_CASES for kind in ("survey", "closed loop")]
+    current = [""]
+    done = threading.Event()
+
+    def heartbeat():
+        while not done.wait(every_s):
+            progress(f"  ... still compiling {current[0]} ({time.perf_counter() - t0:.0f} s)")
+
+    ticker = threading.Thread(target=heartbeat, daemon=True) if progress else None
+    if ticker:
+        ticker.start()
+    try:
+        for n, (name, kind) in enumerate(steps, 1):
+            s = preset(name)
+            current[0] = f"the {kind} of {name}"
+            t1 = time.perf_counter()
+            if kind == "survey":
+                survey(s, duration_s=10 * s.survey.dt_s)
+            else:
+                simulate(s, duration_s=20 * s.simulation.dt_s * s.simulation.record_every)
+            if progress:
+                progress(f"  {n}/{len(steps)} {kind} of {name}: {time.perf_counter() - t1:.0f} s")
+    finally:
+        done.set()
+        if ticker:
+            ticker.join()
     return time.perf_counter() - t0

@@ -538,6 +538,14 @@ def load_for_run(
     modification time and size, and the block: the runs of a batch or a report that reach the
     same block share one array, read once. The arrays are shared: do not write to them.
     """
+    request = _request_key(
+        path, region_lo_C, region_hi_C, dcm_GC, r_GC_C, time_offset, duration, loop, max_bytes
+    )
+    if request is not None and request in _REQUESTS:
+        hit = _REQUESTS[request]
+        if hit in _CACHE:  # the same file, unchanged, asked for the same block: no reopening
+            _CACHE.move_to_end(hit)
+            return _CACHE[hit]
     with open_field(path) as info:
         win = run_window(
             info, region_lo_C, region_hi_C, dcm_GC, r_GC_C, time_offset, duration, loop
@@ -584,6 +592,10 @@ def load_for_run(
         )
     if need <= CACHE_BYTES:
         _CACHE[key] = loaded
+        if request is not None:
+            _REQUESTS[request] = key
+            while len(_REQUESTS) > 4096:
+                _REQUESTS.pop(next(iter(_REQUESTS)))
         while sum(f.velocity_G.nbytes for f in _CACHE.values()) > CACHE_BYTES:
             _CACHE.popitem(last=False)
     return loaded
@@ -592,6 +604,39 @@ def load_for_run(
 CACHE_BYTES = 512_000_000
 """Bytes of loaded blocks :func:`load_for_run` keeps for reuse (least recently used first out)."""
 _CACHE: OrderedDict = OrderedDict()
+_REQUESTS: dict = {}
+"""A request of :func:`load_for_run` (the file's identity and the run's region) -> its key in
+:data:`_CACHE`: the envelope search and the operating region ask for the same block thousands of
+times, and reopening the file's metadata each time cost more than the rest of a screen point."""
+
+
+def _request_key(
+    path, region_lo_C, region_hi_C, dcm_GC, r_GC_C, time_offset, duration, loop, max_bytes
+):
+    """The identity of a request, from the file's ``stat`` (which opens nothing, so a special
+    file cannot hang it), or None when the path is not a regular file or folder."""
+    try:
+        p = Path(path)
+        st = os.stat(p)
+    except (OSError, ValueError):
+        return None
+    if not (stat.S_ISREG(st.st_mode) or stat.S_ISDIR(st.st_mode)):
+        return None
+    return (
+        str(p.resolve()),
+        st.st_ino,
+        st.st_mtime_ns,
+        st.st_ctime_ns,
+        st.st_size,
+        tuple(np.asarray(region_lo_C, dtype=float).tolist()),
+        tuple(np.asarray(region_hi_C, dtype=float).tolist()),
+        tuple(np.asarray(dcm_GC, dtype=float).ravel().tolist()),
+        tuple(np.asarray(r_GC_C, dtype=float).tolist()),
+        float(time_offset),
+        float(duration),
+        bool(loop),
+        int(max_bytes),
+    )
 
 
 # --------------------------------------------------------------------------- writing

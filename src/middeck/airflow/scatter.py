@@ -31,6 +31,7 @@ from __future__ import annotations
 import csv
 import math
 import re
+import time
 from dataclasses import dataclass
 from dataclasses import field as dataclass_field
 from pathlib import Path
@@ -601,6 +602,10 @@ def _check_gridded(step: np.ndarray, k: int, method: str) -> np.ndarray:
     return step
 
 
+PROGRESS_EVERY_S = 2.0
+"""Seconds between :func:`import_points`' progress lines (the first and last step always)."""
+
+
 def import_points(
     inputs,
     out,
@@ -618,6 +623,7 @@ def import_points(
     seed: int = 0,
     dtype: str = "float32",
     title: str | None = None,
+    progress=None,
     force: bool = False,
 ) -> ImportReport:
     """Grid scattered samples (one file per step, or a CSV with a time column) into a field file.
@@ -637,6 +643,8 @@ def import_points(
     method, fill : see the module doc. ``holdout`` : share of samples left out for the error.
     length_unit, speed_unit : units of the inputs (converted to m and m/s).
     seed : a whole number >= 0, the held-out draw.
+    progress : called with a line of progress as the steps are gridded (the first, the last, and
+        one every :data:`PROGRESS_EVERY_S` seconds between), or None.
     force : replace an earlier field of middeck's at ``out``.
 
     Every sample is checked (a finite number, a position within +-:data:`MAX_FIELD_COORD_M`, a
@@ -728,8 +736,14 @@ def import_points(
         errors = []
         n_points = first[0].points.shape[0]
 
+        tick = [time.monotonic()]
+
         def all_steps():
             for k, s in enumerate(first if in_file_times else _iter_files(files, first, steps_of)):
+                now = time.monotonic()
+                if progress and (k == 0 or now - tick[0] >= PROGRESS_EVERY_S or k == n_steps - 1):
+                    tick[0] = now
+                    progress(f"gridding step {k + 1} of {n_steps} ({n_points} samples each)")
                 if k in picks:
                     e = check(s)
                     if e is not None:

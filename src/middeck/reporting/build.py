@@ -73,7 +73,7 @@ STEPS = [
     "figures",
 ]
 
-FIRST_STEP_NOTE = "survey (a first run after an install compiles the kernels, about a minute)"
+FIRST_STEP_NOTE = "survey (a first run after an install compiles the kernels, one to two minutes)"
 """What the progress bar says before its first step: numba compiles the kernels then."""
 
 
@@ -495,6 +495,12 @@ def _fmt(x, digits=3) -> str:
         return "-"
     if isinstance(x, str):
         return x
+    if isinstance(x, bool):
+        return str(x).lower()
+    if isinstance(x, (list, tuple)):  # a vector or a subset of an envelope point
+        return "[" + ", ".join(_fmt(v, digits) for v in x) + "]"
+    if isinstance(x, dict):
+        return "{" + ", ".join(f"{k} = {_fmt(v, digits)}" for k, v in x.items()) + "}"
     if not math.isfinite(x):
         return "inf"
     return f"{x:.{digits}g}"

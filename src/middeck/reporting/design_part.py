@@ -207,5 +207,7 @@ def design_part(scenario, verify_result, png) -> dict | None:
         region = None
     if region is not None:
         out["region"] = [region.statement(m) for m in region.maps]
+        if region.others is not None:
+            out["region"].append("(" + region.others.words() + ")")
         out["figure_region"] = png(region_figure(region))
     return out

@@ -58,10 +58,23 @@ def _depth(value, level: int = 0) -> int:
     return level
 
 
+_BARE = re.compile(r"[A-Za-z0-9_\-.:+]+")
+"""A word a ``--set`` value may give without quotes."""
+
+
+def _word(text: str):
+    """One item of a bare list: its TOML value when it has one (1, 2.5, true), else the word."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
 def parse_set(text: str) -> tuple[str, Any]:
     """Parse a command-line override ``key.path=value``; the value is a TOML value.
 
-    A bare word that is not valid TOML (``--set host.rotation=ideal_hold``) is taken as a string.
+    A bare word that is not valid TOML (``--set host.rotation=ideal_hold``) is taken as a string,
+    and so is each bare word of a list (``thrusters.failed=[PM1-1]``, ``fans_on=F1,F5``).
     """
     if "=" not in text:
         raise ScenarioError(text, "an override must look like key.path=value")
@@ -73,9 +86,18 @@ def parse_set(text: str) -> tuple[str, Any]:
     try:
         value = tomllib.loads(f"v = {raw}")["v"]
     except tomllib.TOMLDecodeError:
-        if re.fullmatch(r"[A-Za-z0-9_\-.:+]+", raw):
+        if _BARE.fullmatch(raw):
             return key, raw
-        raise ScenarioError(key, f"cannot parse {shown!r} as a TOML value") from None
+        inner = raw[1:-1] if raw.startswith("[") and raw.endswith("]") else raw
+        if ("," in raw or inner is not raw) and all(
+            _BARE.fullmatch(w.strip()) for w in inner.split(",") if w.strip()
+        ):  # a list of bare words: [PM1-1, PM2-3] or F1,F5
+            return key, [_word(w.strip()) for w in inner.split(",") if w.strip()]
+        raise ScenarioError(
+            key,
+            f"cannot parse {shown!r} as a TOML value (a number, true/false, a word, "
+            '"a string", or a list such as [a, b] or a,b)',
+        ) from None
     except RecursionError:
         raise ScenarioError(key, f"arrays or tables nested more than {MAX_DEPTH} deep") from None
     except ValueError:  # an integer beyond Python's digit limit

@@ -288,7 +288,7 @@ STATUS_FLAGS = {
 }
 
 
-REQUIREMENT_COORDS = ("requirement", "requirement_name", "requirement_gating")
+REQUIREMENT_COORDS = ("requirement", "requirement_name", "requirement_gating", "requirement_unit")
 
 
 def summary_variables(scenarios, results, step=None, lead=("run",)) -> dict:
@@ -377,16 +377,22 @@ def summary_variables(scenarios, results, step=None, lead=("run",)) -> dict:
         np.array([c.gating for c in checks[0]]),
         {"long_name": "decides the verdict (false: a design target)"},
     )
-    units = ", ".join(c.unit or "1" for c in checks[0])
+    data["requirement_unit"] = xr.Variable(
+        ("requirement",),
+        [c.unit or "1" for c in checks[0]],
+        {"long_name": "unit of each requirement's value and limit (UDUNITS)"},
+    )
+    # Mixed units along one dimension: CF has no per-element `units`, so the two carry none and
+    # the unit of each element is the coordinate requirement_unit
     data["requirement_value"] = var(
         ("requirement",),
         [[np.nan if c.value is None else c.value for c in cs] for cs in checks],
-        {"long_name": "measured value of each requirement, in its own unit", "units_each": units},
+        {"long_name": "measured value of each requirement, in requirement_unit"},
     )
     data["requirement_limit"] = var(
         ("requirement",),
         [[c.limit for c in cs] for cs in checks],
-        {"long_name": "limit of each requirement, in its own unit", "units_each": units},
+        {"long_name": "limit of each requirement, in requirement_unit"},
     )
     data["requirement_met"] = var(
         ("requirement",),

@@ -349,8 +349,24 @@ def create(
             "created_utc": _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
         }
     )
+    if spec.keys:  # the swept keys are coordinates along run (CF's attribute, read by xarray)
+        g["status"].attrs["coordinates"] = " ".join(spec.keys)
     consolidate(path)
     return g
+
+
+def open_sweep(path: str | Path):
+    """A sweep store as an :class:`xarray.Dataset`, its swept keys coordinates in memory.
+
+    ``xarray.open_zarr`` opens the store too (the swept keys are coordinates there as well), but
+    lazily, and xarray cannot group by a lazy coordinate: here they are read (one value per run),
+    so ``ds.groupby("orbit.altitude_km")`` works; everything else stays lazy.
+    """
+    import xarray as xr
+
+    ds = xr.open_zarr(str(path), consolidated=None)
+    swept = [k for k in ds.attrs.get("swept_keys", []) if k in ds.variables]
+    return ds.assign_coords({k: ds[k].load() for k in swept})
 
 
 def open_existing(path: str | Path, spec=None, base: dict | None = None):

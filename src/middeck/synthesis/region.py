@@ -4,10 +4,12 @@ Over two envelope dimensions (altitude against cabin pressure by default), one m
 the attitude dimension, the worst normalised slack of the screened requirements (each axis's
 authority margin and the margin along the worst disturbance against ``min_margin``, the runaway
 energy against its limit) over every other dimension: continuous ones on
-:data:`OTHER_SAMPLES` points each, discrete ones enumerated, the fans' subset exact. The grid is
-refined at the boundary: along the first dimension, each pair of neighbouring cells of which one
-passes and one fails is bisected :data:`REFINE` times. The margin along the worst disturbance is
-taken at each cell's worst combination of the other dimensions (a linear programme per axis).
+:data:`OTHER_SAMPLES` points each, discrete ones enumerated, the fans' subset exact (every
+combination up to :data:`MAX_COMBINATIONS`, beyond that the worst of a seeded sample, said
+so). The grid is refined at the boundary: along the first dimension, each pair of neighbouring
+cells of which one passes and one fails is bisected :data:`REFINE` times. The margin along the
+worst disturbance is taken at each cell's worst combination of the other dimensions (a linear
+programme per axis).
 
 The statement names, per attitude, where the design passes: everywhere, nowhere, or above (or
 below) a boundary value of the first dimension at each value of the second.
@@ -32,6 +34,12 @@ OTHER_SAMPLES = 7
 """Samples of each other continuous dimension (both ends included)."""
 REFINE = 5
 """Bisections of each boundary interval along the first dimension."""
+MAX_COMBINATIONS = 64
+"""Combinations of the other dimensions taken exhaustively; beyond, a sample (:data:`SAMPLES`)."""
+SAMPLES = 96
+"""Combinations of the other dimensions sampled beyond :data:`MAX_COMBINATIONS`."""
+KEEP = 8
+"""Sampled combinations kept for every cell: the worst at the maps' corners and centres."""
 
 SURFACE_WORDS = {
     1: "nose",
@@ -71,11 +79,34 @@ class Map:
 
 
 @dataclass
+class Others:
+    """How the dimensions not mapped were taken at each cell."""
+
+    keys: list[str]
+    combinations: int  # on their lattice (OTHER_SAMPLES per continuous component)
+    sampled: int  # judged (all of them when exhaustive)
+    used: int  # at every cell
+    exhaustive: bool
+
+    def words(self) -> str:
+        if not self.keys:
+            return "no other dimensions"
+        if self.exhaustive:
+            return f"the other dimensions at their worst of all {self.combinations} combinations"
+        return (
+            f"the other dimensions at their worst of {self.used} combinations: the worst of "
+            f"{self.sampled} sampled from {self.combinations:,} (a sample may miss a worse one, "
+            "so this map can be optimistic; verify searches the whole envelope)"
+        )
+
+
+@dataclass
 class Region:
     scenario: str
     dims: tuple[str, str]
     maps: list[Map]
     evaluations: int = 0
+    others: Others | None = None
 
     @property
     def everywhere(self) -> bool:
@@ -87,10 +118,11 @@ class Region:
 
     def statement(self, m: Map) -> str:
         a, b = self.dims
+        where = "" if m.attitude is None else f" in {m.words} attitude"
         if np.all(m.slack >= 0):
-            return f"passes in {m.words} attitude over the whole {a} x {b} range"
+            return f"passes{where} over the whole {a} x {b} range"
         if np.all(m.slack < 0):
-            return f"fails in {m.words} attitude everywhere in {a} x {b}"
+            return f"fails{where} everywhere in {a} x {b}"
         parts = []
         for bv, av, side in m.boundary:
             if side == "none":
@@ -99,17 +131,20 @@ class Region:
                 parts.append(f"at any {a} at {b} = {bv:g}")
             else:
                 parts.append(f"only {side} {a} = {av:.4g} at {b} = {bv:g}")
-        return f"passes in {m.words} attitude " + "; ".join(parts)
+        return f"passes{where} " + "; ".join(parts)
 
     def text(self) -> list[str]:
         out = [f"operating region of {self.scenario} over {self.dims[0]} x {self.dims[1]}"]
         for m in self.maps:
             out.append("  " + self.statement(m))
-        out.append(
-            "PASS: the design passes the whole envelope (screened)"
-            if self.everywhere
-            else "FAIL: the design passes only in the region above (screened)"
-        )
+        if self.others is not None:
+            out.append("  (" + self.others.words() + ")")
+        if self.everywhere:
+            out.append("PASS: the design passes the whole envelope (screened)")
+        elif all(np.all(m.slack < 0) for m in self.maps):
+            out.append("FAIL: the design passes nowhere in the mapped range (screened)")
+        else:
+            out.append("FAIL: the design passes only in the region above (screened)")
         return out
 
     def to_dict(self) -> dict:
@@ -133,6 +168,9 @@ class Region:
                 for m in self.maps
             ],
             "evaluations": self.evaluations,
+            "others": None
+            if self.others is None
+            else {**vars(self.others), "words": self.others.words()},
         }
 
 
@@ -157,8 +195,22 @@ def operating_region(
     dims: tuple[str, str] | None = None,
     grid: tuple[int, int] = GRID,
     progress=None,
+    max_combinations: int = MAX_COMBINATIONS,
+    samples: int = SAMPLES,
+    keep: int = KEEP,
+    seed: int = 0,
 ) -> Region:
-    """Map where ``scenario`` passes its screened requirements over ``envelope`` (module notes)."""
+    """Map where ``scenario`` passes its screened requirements over ``envelope`` (module notes).
+
+    Parameters
+    ----------
+    max_combinations : the other dimensions are taken exhaustively (every combination of their
+        lattice) up to this many combinations; beyond, ``samples`` of them are drawn (seeded by
+        ``seed``, both ends of every dimension included), judged at the corners and the centre of
+        each map, and the ``keep`` worst used at every cell. A sample is a subset of the lattice,
+        so a sampled map is never more pessimistic than the exhaustive one and may be more
+        optimistic; :attr:`Region.others` says which was done.
+    """
     if envelope is None:
         env = ev_mod.of_scenario(scenario)
         if env is None:
@@ -174,22 +226,30 @@ def operating_region(
     others_d = [d for d in env.dimensions if d.kind == "choice" and d is not attitude]
     screen = Screen(base, env.screen_dt_s, env.subset.options if env.subset else ())
     req = base.requirements
-    samples = []
+    choices = []  # per other dimension, the values it takes (as overrides)
     for d in others_c:
         axes = [np.linspace(lo, hi, OTHER_SAMPLES) for lo, hi in zip(d.low, d.high, strict=True)]
-        samples.append([d.overrides(list(v)) for v in itertools.product(*axes)])
+        choices.append([d.overrides(list(v)) for v in itertools.product(*axes)])
     for d in others_d:
-        samples.append([d.overrides(k) for k in range(len(d.options))])
-    combos = [dict(kv for part in c for kv in part.items()) for c in itertools.product(*samples)]
+        choices.append([d.overrides(k) for k in range(len(d.options))])
+    total = math.prod(len(c) for c in choices)
+    exhaustive = total <= max_combinations
+    if exhaustive:
+        combos = [_merge(c) for c in itertools.product(*choices)]
+    else:  # a seeded sample of the same lattice of combinations, narrowed below
+        rng = np.random.default_rng(seed)
+        picks = {tuple(0 for _ in choices), tuple(len(c) - 1 for c in choices)}
+        while len(picks) < min(samples, total):
+            picks.add(tuple(int(rng.integers(len(c))) for c in choices))
+        combos = [_merge(c[i] for c, i in zip(choices, p, strict=True)) for p in sorted(picks)]
+    sampled = len(combos)
 
     def slack(ov: dict) -> float:
         """The worst normalised slack at a point over the other dimensions."""
         worst, worst_case = math.inf, None
         for extra in combos:
             point = {**ov, **extra}  # the fans' subset is exact per axis in the screen
-            vals, peaks, case = screen.values(point)
-            s = min(vals[k] / req.min_margin for k in AXIS_KEYS) - 1.0
-            s = min(s, 1.0 - vals["runaway_energy"] / req.impact_energy_limit_J)
+            s, peaks, case = screened_slack(point)
             if s < worst:
                 worst, worst_case = s, (point, peaks, case)
         point, peaks, case = worst_case
@@ -200,9 +260,34 @@ def operating_region(
         )
         return min(worst, direction / req.min_margin - 1.0)
 
+    def screened_slack(point: dict):
+        vals, peaks, case = screen.values(point)
+        s = min(vals[k] / req.min_margin for k in AXIS_KEYS) - 1.0
+        return min(s, 1.0 - vals["runaway_energy"] / req.impact_energy_limit_J), peaks, case
+
     options = attitude.options if attitude is not None else [None]
     a_vals = np.linspace(da.low[0], da.high[0], grid[0])
     b_vals = np.linspace(db.low[0], db.high[0], grid[1])
+    if not exhaustive:
+        # Keep the combinations that are worst somewhere on the map: each sampled one judged at
+        # the corners and the centre of every attitude's map, the `keep` worst by their least
+        # slack there (each anchor's own worst always kept).
+        anchors = [
+            {**(attitude.overrides(n) if attitude is not None else {}), da.key: float(av),
+             db.key: float(bv)}
+            for n in range(len(options))
+            for av, bv in itertools.chain(
+                itertools.product((a_vals[0], a_vals[-1]), (b_vals[0], b_vals[-1])),
+                [(a_vals[len(a_vals) // 2], b_vals[len(b_vals) // 2])],
+            )
+        ]  # fmt: skip
+        if progress:
+            progress(f"judging {sampled} sampled combinations of the other dimensions")
+        table = np.array([[screened_slack({**a, **c})[0] for c in combos] for a in anchors])
+        own = {int(i) for i in table.argmin(axis=1)}
+        ranked = [int(i) for i in np.argsort(table.min(axis=0), kind="stable")]
+        chosen = sorted(own | set(ranked[: max(keep - len(own), 0)]))
+        combos = [combos[i] for i in chosen]
     maps = []
     for n, opt in enumerate(options):
         att = attitude.overrides(n) if attitude is not None else {}
@@ -221,7 +306,12 @@ def operating_region(
             edge, side = _boundary(a_vals, table[:, j], at)
             m.boundary.append((float(bv), edge, side))
         maps.append(m)
-    return Region(scenario.name, (da.key, db.key), maps, screen.evaluations)
+    others = Others([d.key for d in others_c + others_d], total, sampled, len(combos), exhaustive)
+    return Region(scenario.name, (da.key, db.key), maps, screen.evaluations, others)
+
+
+def _merge(parts) -> dict:
+    return {k: v for part in parts for k, v in part.items()}
 
 
 def _boundary(a_vals, column, slack_at) -> tuple[float, str]:

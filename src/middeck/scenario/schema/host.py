@@ -64,6 +64,43 @@ THESIS_SURFACES = (
 
 _NORMALS = ((-1, 0, 0), (1, 0, 0), (0, 0, 1), (0, 0, -1), (0, 1, 0), (0, -1, 0))
 
+SURFACE_CODES = {
+    "nose": 1,
+    "-x": 1,
+    "tail": 2,
+    "+x": 2,
+    "payload bay": 3,
+    "cargo bay": 3,
+    "+z": 3,
+    "belly": 4,
+    "-z": 4,
+    "starboard": 5,
+    "starboard side": 5,
+    "+y": 5,
+    "port": 6,
+    "port side": 6,
+    "-y": 6,
+}
+"""The names an attitude's surface code may be given by (case, '_' and '-' between words free)."""
+_SURFACE_NAMES = {1: "nose", 2: "tail", 3: "payload bay", 4: "belly", 5: "starboard", 6: "port"}
+
+SURFACE_HELP = (
+    "1 nose (-x), 2 tail (+x), 3 payload bay (+z), 4 belly (-z), 5 starboard (+y), 6 port (-y)"
+)
+
+
+def _surface_code(value):
+    """A surface given by its name (``belly``) or its code (4) -> the code."""
+    if isinstance(value, str):
+        name = " ".join(value.strip().lower().replace("_", " ").split())
+        name = name.replace("payload-bay", "payload bay").replace("cargo-bay", "cargo bay")
+        if name in SURFACE_CODES:
+            return SURFACE_CODES[name]
+        if name.isdigit():
+            return int(name)
+        raise ValueError(f"must be a surface by number or name: {SURFACE_HELP} (got {value!r})")
+    return value
+
 
 class Attitude(Section):
     """Host attitude mode (MODEL.md section 2)."""
@@ -71,11 +108,23 @@ class Attitude(Section):
     mode: Literal["lvlh", "lvlh_euler", "inertial"] = Field(
         "lvlh", description="surface pair in LVLH, Euler angles in LVLH, or inertial hold"
     )
-    forward_surface: Int = Field(1, ge=1, le=6, description="surface facing the velocity (lvlh)")
-    earth_surface: Int = Field(4, ge=1, le=6, description="surface facing the Earth (lvlh)")
+    forward_surface: Int = Field(
+        1,
+        ge=1,
+        le=6,
+        description=f"surface facing the velocity (lvlh): {SURFACE_HELP}, or its name",
+    )
+    earth_surface: Int = Field(
+        4, ge=1, le=6, description=f"surface facing the Earth (lvlh): {SURFACE_HELP}, or its name"
+    )
     euler321_deg: Vec3 = Field(
         (0.0, 0.0, 0.0), description="[deg] yaw, pitch, roll of B relative to O (within +-360)"
     )
+
+    @field_validator("forward_surface", "earth_surface", mode="before")
+    @classmethod
+    def _surface_names(cls, v):
+        return _surface_code(v)
 
     @field_validator("euler321_deg")
     @classmethod
@@ -89,10 +138,12 @@ class Attitude(Section):
             ne = np.array(_NORMALS[self.earth_surface - 1])
             if abs(nf @ ne) > 0.5:
                 allowed = [i + 1 for i in range(6) if abs(np.array(_NORMALS[i]) @ nf) < 0.5]
+                words = ", ".join(f"{i} {_SURFACE_NAMES[i]}" for i in allowed)
                 raise _KeyedError(
                     "earth_surface",
-                    f"surface {self.earth_surface} is not perpendicular to forward_surface "
-                    f"{self.forward_surface}; allowed: {allowed}",
+                    f"surface {self.earth_surface} ({_SURFACE_NAMES[self.earth_surface]}) is not "
+                    f"perpendicular to forward_surface {self.forward_surface} "
+                    f"({_SURFACE_NAMES[self.forward_surface]}); allowed: {words}",
                 )
         return self
 
