@@ -142,17 +142,22 @@ def portable_env() -> dict:
 def compute_portable() -> dict:
     """:func:`compute` in a fresh process under :func:`portable_env` (its sweeps' workers too)."""
     import subprocess
+    import tempfile
 
-    proc = subprocess.run(
-        [sys.executable, str(Path(__file__).resolve())],
-        env=portable_env(),
-        capture_output=True,
-        text=True,
-        check=False,
-    )
-    if proc.returncode != 0:
-        raise RuntimeError(f"tests/digests.py exited {proc.returncode}:\n{proc.stderr[-4000:]}")
-    return json.loads(proc.stdout)
+    with tempfile.TemporaryDirectory() as tmp:
+        result = Path(tmp) / "digests.json"
+        proc = subprocess.run(
+            [sys.executable, str(Path(__file__).resolve()), "--json", str(result)],
+            env=portable_env(),
+            capture_output=True,
+            text=True,
+            check=False,
+        )
+        if proc.returncode != 0:
+            raise RuntimeError(
+                f"tests/digests.py exited {proc.returncode}:\n{proc.stderr[-4000:]}"
+            )
+        return json.loads(result.read_text())
 
 
 def main(argv=None) -> int:
@@ -160,6 +165,7 @@ def main(argv=None) -> int:
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--write", action="store_true", help=f"write {DATA.relative_to(ROOT)}")
+    ap.add_argument("--json", metavar="FILE", help="write the digests to FILE (else stdout)")
     args = ap.parse_args(argv)
     got = compute() if os.environ.get(ENV_FLAG) == "1" else compute_portable()
     if args.write:
@@ -171,6 +177,8 @@ def main(argv=None) -> int:
         ).stdout.strip()
         DATA.write_text(json.dumps({"commit": commit, "digests": got}, indent=1) + "\n")
         print(f"wrote {DATA}")
+    elif args.json:
+        Path(args.json).write_text(json.dumps(got, indent=1) + "\n")
     else:
         json.dump(got, sys.stdout, indent=1)
     return 0
