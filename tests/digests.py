@@ -154,9 +154,7 @@ def compute_portable() -> dict:
             check=False,
         )
         if proc.returncode != 0:
-            raise RuntimeError(
-                f"tests/digests.py exited {proc.returncode}:\n{proc.stderr[-4000:]}"
-            )
+            raise RuntimeError(f"tests/digests.py exited {proc.returncode}:\n{proc.stderr[-4000:]}")
         return json.loads(result.read_text())
 
 

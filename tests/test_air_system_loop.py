@@ -506,6 +506,7 @@ def test_report_with_the_plenum_model(tmp_path):
     assert "at least 10 L/s" in html
 
 
+@pytest.mark.slow  # moved to the slow tier: the everyday one stays within its budget
 def test_sweep_with_the_plenum_model(tmp_path, capsys):
     sweep = tmp_path / "sweep.toml"
     sweep.write_text(

@@ -8,6 +8,7 @@ the exact velocities.
 from __future__ import annotations
 
 import math
+import sys
 import tracemalloc
 
 import numpy as np
@@ -699,7 +700,7 @@ def _pcd(path, pts, vel, n=None):
     path.write_text(PCD_HEADER.format(n=len(pts) if n is None else n) + rows + "\n")
 
 
-def test_import_int_ball2_pcd_series(tmp_path, capsys):
+def test_import_int_ball2_pcd_series(tmp_path, capsys, monkeypatch):
     # the JEM export's layout: ~0.32 m lattice, one file per 0.1 s named by milliseconds
     axes = [np.arange(-1.7, 4.0, 0.32), np.arange(-0.78, 0.8, 0.32), np.arange(-0.78, 0.8, 0.32)]
     pts = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
@@ -708,6 +709,7 @@ def test_import_int_ball2_pcd_series(tmp_path, capsys):
     for k in range(4):
         _pcd(pcd / f"jpm_airflow_{100 * k:08d}.pcd", pts, _smooth(pts) * (1 + 0.1 * k))
     out = tmp_path / "jem.nc"
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True)  # progress is for a terminal
     code = cli.main(["airflow", "import", str(pcd), "--out", str(out), "--time-from-name", "ms"])
     text, err = capsys.readouterr()
     assert code == 0, text

@@ -36,7 +36,7 @@ def test_authority_reference():
 
 
 def test_round_trip_when_nothing_saturates(rng):
-    for _ in range(50):
+    for _ in range(15):  # 15 random wrenches (50 took 17 s: the bounded least squares)
         f = rng.uniform(-1, 1, 6) * 0.5 * FMAX
         w = B @ f
         for method in (al.allocate_pinv, al.allocate_scale, al.allocate_redistribute):

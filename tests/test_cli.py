@@ -109,6 +109,7 @@ def test_survey_writes_results(capsys, tmp_path):
     assert code == 0 and "held at home" in text.splitlines()[0]
 
 
+@pytest.mark.slow  # moved to the slow tier: the everyday one stays within its budget
 def test_thesis_survey_writes_the_figure_set(capsys, tmp_path):
     code, text, err = run(capsys, "survey", "--thesis", "--out", str(tmp_path / "t"))
     assert code == 0, err

@@ -74,6 +74,7 @@ def test_run_summary_labels_the_axes(capsys, tmp_path):
     assert (tmp_path / "figures" / "cabin_side.png").exists()
 
 
+@pytest.mark.slow  # moved to the slow tier: the everyday one stays within its budget
 def test_first_run_says_it_compiles(capsys, tmp_path, monkeypatch):
     monkeypatch.setattr(wu, "compiled_ahead", lambda: False)
     code, _, err = run(

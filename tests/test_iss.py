@@ -262,6 +262,7 @@ def test_gravity_gradient_small_pitch_closed_form(iss):
 
 
 # --------------------------------------------------------------------------- commands
+@pytest.mark.slow  # moved to the slow tier: the everyday one stays within its budget
 def test_every_command_works_on_the_preset(tmp_path, capsys):
     assert cli.main(["survey", "--preset", "iss-freeflyer", "--out", str(tmp_path / "s")]) == 0
     out = tmp_path / "r"

@@ -4,10 +4,12 @@ import re
 from pathlib import Path
 
 import matplotlib
+import pytest
 
 matplotlib.use("Agg")
 
 
+@pytest.mark.slow  # moved to the slow tier: the everyday one stays within its budget
 def test_readme_python_block_runs(tmp_path, monkeypatch):
     text = (Path(__file__).parents[1] / "README.md").read_text()
     blocks = re.findall(r"```python\n(.*?)```", text, re.S)

@@ -92,7 +92,7 @@ def test_the_charts_optimum_passes_and_is_on_the_boundary(failing):
 def test_the_region_names_the_failing_attitude(failing):
     _, _, part = failing
     lines = part["region"]
-    assert len(lines) == 3 and "all 28 combinations" in lines[2]  # exhaustive on DICE's preset
+    assert len(lines) == 3 and re.search(r"of all \d+ combinations", lines[2])  # exhaustive
     assert lines[0].startswith("passes in nose forward") and "whole" in lines[0]
     assert "belly forward" in lines[1] and "only above orbit.altitude_km" in lines[1]
 

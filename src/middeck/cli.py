@@ -1007,8 +1007,8 @@ def cmd_airflow(args):
                 length_unit=args.length_unit,
                 speed_unit=args.speed_unit,
                 seed=args.seed,
-                progress=None
-                if args.quiet
+                progress=None  # progress on a terminal only: a script's stderr stays clean
+                if args.quiet or not sys.stderr.isatty()
                 else (lambda m: print(f"airflow import: {m}", file=sys.stderr, flush=True)),
             )
             for note in report.notes:
