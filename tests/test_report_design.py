@@ -98,9 +98,11 @@ def test_the_region_names_the_failing_attitude(failing):
 
 
 @pytest.mark.slow
+@pytest.mark.browser
 def test_the_page_shows_the_section_after_the_verdict(tmp_path):
     s = middeck.preset("dice-shuttle-1997").with_overrides({"envelope": ENVELOPE})
-    html = middeck.report(s, tmp_path / "r").read_text()
+    page = middeck.report(s, tmp_path / "r")
+    html = page.read_text()
     assert html.index('id="verdict"') < html.index('id="make-it-pass"') < html.index('id="cabin"')
     assert 'href="#make-it-pass"' in html and "2. What would make it pass" in html
     numbers = [int(n) for n in re.findall(r"<h2>(\d+)\. ", html)]
@@ -109,6 +111,22 @@ def test_the_page_shows_the_section_after_the_verdict(tmp_path):
         assert f'alt="{alt}" src="data:image/png;base64,' in html
     assert 'id="thrust-window"' in html and "too weak" in html
     assert 'id="operating-region"' in html
+    # in a real browser at 1280 x 800 (skips with a message where Chromium is not installed):
+    # the section is drawn, its window has a header and nine rows, its three figures load
+    from test_report import _driver
+
+    d = _driver()
+    try:
+        d.get(page.as_uri())
+        section = d.execute_script(
+            "const s = document.getElementById('make-it-pass'); if (!s) return null;"
+            "return [s.querySelectorAll('#thrust-window tr').length,"
+            " Array.from(s.querySelectorAll('img')).filter(i => i.complete && i.naturalWidth > 0)"
+            ".length, s.getBoundingClientRect().height];"
+        )
+    finally:
+        d.quit()
+    assert section is not None and section[0] == 10 and section[1] == 3 and section[2] > 300
 
 
 def test_a_vector_envelope_point_is_written_out():
