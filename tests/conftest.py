@@ -1,3 +1,6 @@
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -19,3 +22,19 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if item.get_closest_marker("browser") is not None:
             item.add_marker(pytest.mark.slow)
+
+
+def pytest_configure(config):
+    """On a cold numba cache (a fresh clone), compile the kernels once before the workers start,
+    one process per warm-up case at once, instead of in every worker (each worker would compile
+    every kernel its tests touch, the same kernels in both): about a minute less on two cores."""
+    if hasattr(config, "workerinput") or config.getoption("collectonly", False):
+        return
+    from middeck.warmup import WARMUP_CASES, compiled_ahead
+
+    if compiled_ahead():
+        return
+    code = "import sys; from middeck.warmup import warmup_case; warmup_case(sys.argv[1])"
+    procs = [subprocess.Popen([sys.executable, "-c", code, name]) for name in WARMUP_CASES]
+    for p in procs:
+        p.wait()

@@ -146,6 +146,12 @@ def test_iss_report_compares_with_dice(tmp_path):
     assert not re.search(r"<td class=\"num\">\d{5,}", margins)
     assert re.search(r"<h2>\d+\. Comparison", html)
     assert "diffuser fwd" in html  # the ISS cabin's diffusers are in the cabin views
+    # pass or fail per requirement beside each design: the ISS flyer's 3.71 J runaway is
+    # flagged, DICE's 0.122 J passes (issue 25)
+    table = html[html.index('id="comparison-requirements"') :]
+    table = table[: table.index("</table>")]
+    row = next(r for r in table.split("<tr>") if "runaway impact energy" in r)
+    assert re.search(r"3\.71 J.*?class=\"bad\">FAIL.*?0\.122 J.*?class=\"ok\">pass", row), row
 
 
 def _driver():

@@ -140,3 +140,76 @@ def test_a_vector_envelope_point_is_written_out():
         == "{forward_surface = 4, earth_surface = 2}"
     )
     assert _fmt(["PM1-1"]) == "[PM1-1]" and _fmt(True) == "true" and _fmt(float("inf")) == "inf"
+
+
+# --------------------------------------------------------------------------- why it fails
+def test_the_explanation_names_the_margin_the_case_and_the_cause(failing):
+    s, result, _ = failing
+    e = result.explanation
+    assert not e.ok and e.key in ("margin_force_x", "margin_direction") and e.basis == "screened"
+    assert e.value < 1.0 and "belly forward, tail to Earth" in e.case and "200 km" in e.case
+    assert "10.2 psi" in e.case
+    # the cause: who pushes along -x, against how much thrust; its numbers are the screen's own
+    assert "along -x" in e.cause and "mN of thrust along x" in e.cause
+    assert "69% of the reference" in e.cause  # 10.2 / 14.7 psi: the fan laws' density ratio
+    nums = re.search(r"with ([\d.]+) mN at t = [\d.]+ s, against ([\d.]+) mN", e.cause)
+    peak, auth = float(nums.group(1)), float(nums.group(2))
+    from middeck.verification.screen import Screen
+
+    env = result.envelope_spec
+    base = s.model_copy(update={"envelope": None, "design": None})
+    x_margin = Screen(base, env.screen_dt_s).values(e.point)[0]["margin_force_x"]
+    # both printed to 3 significant figures: 10.2 and 14.6 are each within 0.05 of the truth,
+    # so their ratio within 0.05 / 10.15 + 0.05 / 14.55 = 0.84 % of it
+    assert auth / peak == pytest.approx(x_margin, rel=0.05 / auth + 0.05 / peak)
+    # each named share is a source's push at that instant, those the other way named too;
+    # the pushes less the offsets are the peak (each printed to 3 figures; the unnamed ones are
+    # each under 5 % of the peak)
+    push = [float(v) for v in re.findall(r"\(([\d.]+) mN\)", e.cause)]
+    back = [float(v) for v in re.findall(r"\(([\d.]+) mN the other way\)", e.cause)]
+    assert push and abs(sum(push) - sum(back) - peak) < 0.1 * peak
+    assert any("hold error" in c for c in e.consequences)
+    d = result.to_dict()["explanation"]
+    assert d["headline"].startswith("deciding: ") and d["cause"] == e.cause
+
+
+def _result_of(scenario, rows):
+    from middeck.verification import RequirementResult, VerifyResult
+
+    reqs = [
+        RequirementResult(k, n, sense, unit, True, limit, value, {}, screened=None)
+        for k, n, sense, unit, limit, value in rows
+    ]
+    return VerifyResult(scenario.name, "test", reqs, "", 0, 0, {})
+
+
+def test_the_iss_flyer_fails_on_its_runaway_and_the_cause_says_so():
+    from middeck.sim.requirements import runaway
+    from middeck.verification.explain import explain
+
+    s = middeck.preset("iss-freeflyer")
+    run = runaway(s)
+    rows = [
+        ("margin_force_x", "authority margin, force along x", ">=", "", 1.0, 850.0),
+        ("runaway_energy", "runaway impact energy", "<=", "J", 0.5, run["impact_energy_J"]),
+    ]
+    e = explain(s, _result_of(s, rows))
+    assert not e.ok and e.key == "runaway_energy"
+    assert f"{run['impact_energy_J']:.3g} J against the 0.5 J allowed" in e.cause
+    assert "stuck full on" in e.cause and f"{run['impact_speed_m_s']:.3g} m/s" in e.cause
+    assert e.consequences == []
+
+
+def test_a_passing_verdict_names_its_tightest_margin():
+    from middeck.verification.explain import explain
+
+    s = middeck.preset("dice-shuttle-1997")
+    rows = [
+        ("margin_force_x", "authority margin, force along x", ">=", "", 1.0, 2.27),
+        ("margin_force_z", "authority margin, force along z", ">=", "", 1.0, 12.1),
+        ("runaway_energy", "runaway impact energy", "<=", "J", 0.5, 0.122),
+    ]
+    e = explain(s, _result_of(s, rows))
+    assert e.ok and e.key == "margin_force_x"
+    assert e.headline().startswith("tightest: authority margin, force along x 2.27")
+    assert "mN of thrust along x" in e.cause

@@ -141,6 +141,14 @@ def test_sweep_store_resume_and_summary(sweep_file, tmp_path, capsys):
     for alt in by_alt["orbit.altitude_km"].values:
         want = ds.rms_position_error_m.values[ds["orbit.altitude_km"].values == alt].mean()
         assert float(by_alt.sel({"orbit.altitude_km": alt})) == want
+    # the report's sweep section says what the sweep covered (it once said "100 % meet every
+    # requirement" under a failing verdict without saying it covered 200 and 300 km only)
+    from middeck.reporting import build as rb
+    from middeck.reporting import figures as rf
+
+    part = rb._sweep_section(out, {}, rf)
+    assert "orbit.altitude_km 200, 300" in part["covered"], part["covered"]
+    assert "host.attitude.earth_surface 3, 4" in part["covered"] and part["fixed"] == ""
     # requirement_value carries no non-standard attribute; its units are a coordinate
     assert "units_each" not in ds.get("requirement_value", xr.DataArray()).attrs
 

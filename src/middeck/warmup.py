@@ -43,6 +43,19 @@ WARMUP_CASES = ("dice-shuttle-1997", "iss-freeflyer")
 """Presets whose short runs compile every kernel (T-nozzles and single nozzles)."""
 
 
+def warmup_case(name: str, kind: str | None = None) -> None:
+    """Compile the kernels of one warm-up case: a short survey and/or closed-loop run."""
+    from .scenario import preset
+    from .sim.run import simulate
+    from .sim.survey import survey
+
+    s = preset(name)
+    if kind in (None, "survey"):
+        survey(s, duration_s=10 * s.survey.dt_s)
+    if kind in (None, "closed loop"):
+        simulate(s, duration_s=20 * s.simulation.dt_s * s.simulation.record_every)
+
+
 def warmup(progress=None, every_s: float = 15.0) -> float:
     """Run each warm-up case briefly (compiling and caching the kernels); returns [s] taken.
 
@@ -51,10 +64,6 @@ def warmup(progress=None, every_s: float = 15.0) -> float:
     show).
     """
     import threading
-
-    from .scenario import preset
-    from .sim.run import simulate
-    from .sim.survey import survey
 
     t0 = time.perf_counter()
     steps = [(name, kind) for name in WARMUP_CASES for kind in ("survey", "closed loop")]
@@ -70,13 +79,9 @@ def warmup(progress=None, every_s: float = 15.0) -> float:
         ticker.start()
     try:
         for n, (name, kind) in enumerate(steps, 1):
-            s = preset(name)
             current[0] = f"the {kind} of {name}"
             t1 = time.perf_counter()
-            if kind == "survey":
-                survey(s, duration_s=10 * s.survey.dt_s)
-            else:
-                simulate(s, duration_s=20 * s.simulation.dt_s * s.simulation.record_every)
+            warmup_case(name, kind)
             if progress:
                 progress(f"  {n}/{len(steps)} {kind} of {name}: {time.perf_counter() - t1:.0f} s")
     finally:

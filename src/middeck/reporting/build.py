@@ -267,6 +267,7 @@ def build_report(
             verdict = outcome.ok and not result.fault
             headline = f"FAULT: {result.fault}" if result.fault else outcome.headline()
             env_part = {
+                "why": None if result.explanation is None else result.explanation.to_dict(),
                 "envelope": result.envelope,
                 "evaluations": result.evaluations,
                 "runs": result.runs,
@@ -658,6 +659,22 @@ def _comparison(a, b, figs, rf, cases) -> dict:
             }
         )
     out["dominant"] = [src.label(max(names, key=lambda s, p=p: force(p, s))) for p in peaks]
+    # pass or fail per requirement, each design held to its own scenario's limits (the hold)
+    from ..sim import requirements
+
+    per = [{c.key: c for c in requirements.run_checks(sc, cases.get(sc)[3])} for sc in (a, b)]
+    out["checks"] = [
+        {
+            "name": ca.name,
+            "gating": ca.gating,
+            "cells": [
+                None if c is None else {"value": c.value_text(), "limit": c.limit_text(),
+                                        "ok": c.ok}
+                for c in (ca, per[1].get(key))
+            ],
+        }
+        for key, ca in per[0].items()
+    ]  # fmt: skip
     from ..plots.style import escape_text
 
     figs["compare"] = _png(
@@ -703,7 +720,32 @@ def _sweep_section(path, figs, rf) -> dict:
     )
     done_ok = np.asarray(ds.done.values) > 0
     checks = {k: v[done_ok] for k, v in batch_checks(ds, base).items()}
+    from ..verification.explain import case_words
+
+    covered = []  # what the sweep varied, and over what (the rest is the base scenario)
+    for key in ds.attrs.get("swept_keys", []):
+        if key not in ds.variables:
+            continue
+        vals = np.asarray(ds[key].values)[done_ok]
+        if vals.dtype.kind == "f" and vals.ndim == 1:
+            uniq = np.unique(vals[np.isfinite(vals)])
+            covered.append(
+                f"{key} " + (", ".join(f"{v:g}" for v in uniq) if uniq.size <= 6
+                             else f"{uniq.min():g} to {uniq.max():g} ({uniq.size} values)")
+            )  # fmt: skip
+        else:
+            covered.append(f"{key} ({len({str(v) for v in vals.tolist()})} values)")
+    fixed = {
+        k: v
+        for k, v in (
+            ("host.attitude.forward_surface", base.host.attitude.forward_surface),
+            ("host.attitude.earth_surface", base.host.attitude.earth_surface),
+        )
+        if not any(c.startswith("host.attitude") for c in covered)
+    }
     return {
+        "covered": covered,
+        "fixed": case_words(fixed) if base.host.attitude.mode == "lvlh" and fixed else "",
         "path": str(path),
         "runs": int(done.size),
         "done": int(done.sum()),

@@ -26,6 +26,7 @@ import numpy as np
 from ..scenario.schema import Scenario
 from ..verification import envelope as ev_mod
 from ..verification.envelope import Envelope, EnvelopeError
+from ..verification.explain import SURFACE_WORDS, attitude_words  # noqa: F401 (re-exported)
 from ..verification.screen import AXIS_KEYS, Screen, directional_margin, wrench_at
 
 GRID = (9, 5)
@@ -40,27 +41,6 @@ SAMPLES = 96
 """Combinations of the other dimensions sampled beyond :data:`MAX_COMBINATIONS`."""
 KEEP = 8
 """Sampled combinations kept for every cell: the worst at the maps' corners and centres."""
-
-SURFACE_WORDS = {
-    1: "nose",
-    2: "tail",
-    3: "payload bay",
-    4: "belly",
-    5: "starboard side",
-    6: "port side",
-}
-"""The host's surfaces in words (MODEL.md section 2)."""
-
-
-def attitude_words(option) -> str:
-    """An attitude option of the envelope in words (``belly forward, tail to Earth``)."""
-    if isinstance(option, dict):
-        f, e = option.get("forward_surface"), option.get("earth_surface")
-        if f in SURFACE_WORDS and e in SURFACE_WORDS:
-            return f"{SURFACE_WORDS[f]} forward, {SURFACE_WORDS[e]} to Earth"
-        if "euler321_deg" in option:
-            return f"Euler 3-2-1 {option['euler321_deg']} deg"
-    return str(option)
 
 
 @dataclass

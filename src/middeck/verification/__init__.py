@@ -260,6 +260,7 @@ class VerifyResult:
     worst_path: tuple | None = None  # (label, r_FC_C (T, 3) [m], t (T,) [s]) of the deciding run
     search: object = None  # the SearchResult behind it (its points, for the thrust window)
     envelope_spec: object = None  # the parsed Envelope
+    explanation: object = None  # why: the deciding requirement, its case and cause (explain.py)
 
     @property
     def ok(self) -> bool:
@@ -298,6 +299,7 @@ class VerifyResult:
             "screening_evaluations": self.evaluations,
             "confirmation_runs": self.runs,
             "seconds": self.seconds,
+            "explanation": None if self.explanation is None else self.explanation.to_dict(),
         }
 
     def text(self) -> str:
@@ -317,6 +319,12 @@ class VerifyResult:
                 lines.append(f"      where: {' '.join(r.rerun()) or 'the nominal case'}")
                 if r.basis_text():
                     lines.append(f"      ({r.basis_text()})")
+        if self.explanation is not None and self.explanation.key:
+            e = self.explanation
+            lines.append(f"  {e.headline()}")
+            lines.append(f"  why: {e.cause}")
+            for c in e.consequences if not self.ok else ():
+                lines.append(f"  and so: {c}")
         lines.append(self.headline())
         return "\n".join(lines)
 
@@ -477,6 +485,10 @@ def verify(
     out.worst_path = _deciding_path(out, points, cf.RECORD_EVERY * base.simulation.dt_s)
     out.search = result
     out.envelope_spec = env
+    if not fault:
+        from .explain import explain
+
+        out.explanation = explain(scenario, out)
     return out
 
 

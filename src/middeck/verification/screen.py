@@ -311,6 +311,17 @@ class Screen:
         )
 
     def _host_part(self, overrides: dict) -> tuple[np.ndarray, np.ndarray]:
+        rec = self._host_records(overrides)
+        w = np.concatenate([rec.src_force.sum(axis=1), rec.src_torque.sum(axis=1)], axis=-1)
+        return (np.arange(self.steps + 1) * self.dt, w)
+
+    def host_sources(self, overrides: dict) -> np.ndarray:
+        """(T, S, 6) the host's part per source (``middeck.core.sources.NAMES``), not cached:
+        what :meth:`host_part` sums, for a verdict's explanation."""
+        rec = self._host_records(overrides)
+        return np.concatenate([rec.src_force, rec.src_torque], axis=-1)
+
+    def _host_records(self, overrides: dict):
         global HOST_PROPAGATIONS
         HOST_PROPAGATIONS += 1
         s = fast_apply(
@@ -337,8 +348,7 @@ class Screen:
             False,
             True,
         )
-        w = np.concatenate([rec.src_force.sum(axis=1), rec.src_torque.sum(axis=1)], axis=-1)
-        return (np.arange(self.steps + 1) * self.dt, w)
+        return rec
 
     def cabin_drag(self, s: Scenario) -> np.ndarray:
         """(6,) the drag of the ventilation on the free-flyer at rest (MODEL.md 11)."""
