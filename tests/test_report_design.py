@@ -111,6 +111,14 @@ def test_the_page_shows_the_section_after_the_verdict(tmp_path):
         assert f'alt="{alt}" src="data:image/png;base64,' in html
     assert 'id="thrust-window"' in html and "too weak" in html
     assert 'id="operating-region"' in html
+    # the verdict's why: the deciding margin, its case in words and the cause, under the verdict
+    assert html.index('id="verdict-line"') < html.index('id="verdict-why"') < html.index(
+        'id="envelope-verdict"'
+    )
+    why = html[html.index('id="verdict-why"') :]
+    why = why[: why.index("</p>")]
+    assert "Deciding: authority margin" in why and "belly forward, tail to Earth" in why
+    assert "mN of thrust along x" in why
     # in a real browser at 1280 x 800 (skips with a message where Chromium is not installed):
     # the section is drawn, its window has a header and nine rows, its three figures load
     from test_report import _driver
@@ -118,6 +126,10 @@ def test_the_page_shows_the_section_after_the_verdict(tmp_path):
     d = _driver()
     try:
         d.get(page.as_uri())
+        box = d.execute_script(
+            "const r = document.getElementById('verdict-why').getBoundingClientRect();"
+            "return [r.top, r.bottom, window.innerHeight];"
+        )
         section = d.execute_script(
             "const s = document.getElementById('make-it-pass'); if (!s) return null;"
             "return [s.querySelectorAll('#thrust-window tr').length,"
@@ -127,6 +139,7 @@ def test_the_page_shows_the_section_after_the_verdict(tmp_path):
     finally:
         d.quit()
     assert section is not None and section[0] == 10 and section[1] == 3 and section[2] > 300
+    assert 0 <= box[0] and box[1] <= box[2]  # the margin and its cause in the first viewport
 
 
 def test_a_vector_envelope_point_is_written_out():
