@@ -30,7 +30,7 @@ s = middeck.load_scenario(sys.argv[1])
 t0 = time.perf_counter()
 r = design(s, workers=1)
 wall = time.perf_counter() - t0
-hosts = {k[1:] for k in memo.MEMO.data if k and k[0] == "screen-host"}
+hosts = screen.HOST_KEYS
 print(json.dumps({"wall_s": wall, "host_propagations": screen.HOST_PROPAGATIONS,
                   "distinct_host_points": len(hosts), "headline": r.headline(),
                   "iterations": len(r.iterations), "found": r.found.design,

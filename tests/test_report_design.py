@@ -112,8 +112,10 @@ def test_the_page_shows_the_section_after_the_verdict(tmp_path):
     assert 'id="thrust-window"' in html and "too weak" in html
     assert 'id="operating-region"' in html
     # the verdict's why: the deciding margin, its case in words and the cause, under the verdict
-    assert html.index('id="verdict-line"') < html.index('id="verdict-why"') < html.index(
-        'id="envelope-verdict"'
+    assert (
+        html.index('id="verdict-line"')
+        < html.index('id="verdict-why"')
+        < html.index('id="envelope-verdict"')
     )
     why = html[html.index('id="verdict-why"') :]
     why = why[: why.index("</p>")]

@@ -162,7 +162,19 @@ def _frozen(v):
     return v
 
 
+OTHERS: list = []
+"""Memos kept apart from :data:`MEMO` (:func:`register`), cleared with it."""
+
+
+def register(m: Memo) -> Memo:
+    """Keep ``m`` apart from the program memo, cleared by :func:`clear` with it."""
+    OTHERS.append(m)
+    return m
+
+
 def clear() -> None:
     """Forget every memoised value (the next call of each builder is cold)."""
     MEMO.clear()
+    for m in OTHERS:
+        m.clear()
     _KEYS.clear()

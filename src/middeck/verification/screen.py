@@ -207,6 +207,12 @@ def directional_margin(b: np.ndarray, lo: np.ndarray, hi: np.ndarray, w: np.ndar
 
 
 HOST_PROPAGATIONS = 0
+HOST_KEYS: set = set()
+"""Every distinct host part asked for in this process (B7 compares it with the propagations)."""
+HOST_MEMO = memo.register(memo.Memo(65536, 256e6))
+"""The host parts in a memo of their own: the designs' authority parts (one per design and
+point) would otherwise push them out of the program memo's LRU order, and a host part is the
+costly one (a host propagation and a drift run)."""
 """How many host parts the screening model has propagated in this process (a counter for the
 benchmarks: a distinct host-side point costs one, whatever the designs screened there)."""
 
@@ -305,10 +311,9 @@ class Screen:
     def host_part(self, overrides: dict) -> tuple[np.ndarray, np.ndarray]:
         """(t (T,), (T, 6)) the host's part at home: every enabled source but the jets and the
         cabin drag, from middeck's own kernel holding the free-flyer at home."""
-        return memo.MEMO.get(
-            (*self.tokens["host"], touching(overrides, HOST_READS)),
-            lambda: self._host_part(overrides),
-        )
+        key = (*self.tokens["host"], touching(overrides, HOST_READS))
+        HOST_KEYS.add(key)
+        return HOST_MEMO.get(key, lambda: self._host_part(overrides), lambda v: v[1].nbytes)
 
     def _host_part(self, overrides: dict) -> tuple[np.ndarray, np.ndarray]:
         rec = self._host_records(overrides)
