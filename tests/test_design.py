@@ -244,6 +244,17 @@ def test_the_design_toml_and_the_set_lines_pass_verify_on_their_own(tmp_path, ca
     assert "NO DESIGN" in capsys.readouterr().out
 
 
+REGION_ENV = {
+    "seeds": 1,
+    "confirm": 1,
+    "step": "",
+    "orbit.altitude_km": {"low": 200.0, "high": 300.0},
+    "cabin.pressure_psi": {"low": 10.2, "high": 14.7},
+    "host.attitude": [BELLY],
+}
+"""The region tests' envelope: altitude x pressure, belly forward."""
+
+
 def test_a_sampled_region_is_a_subset_of_the_exhaustive_one_and_says_so(base):
     # 3 noon times x 2 atmospheres x 2 jet models = 12 combinations of the other dimensions:
     # exhaustive by default; with max_combinations = 4, a sample of 6 of the 12 narrowed to 3.
@@ -252,15 +263,10 @@ def test_a_sampled_region_is_a_subset_of_the_exhaustive_one_and_says_so(base):
     from middeck.synthesis import region as reg
 
     env = {
-        "seeds": 1,
-        "confirm": 1,
-        "step": "",
-        "orbit.altitude_km": {"low": 200.0, "high": 300.0},
-        "cabin.pressure_psi": {"low": 10.2, "high": 14.7},
+        **REGION_ENV,
         "orbit.noon_time_s": [0.0, 2550.0, 5100.0],
         "disturbances.atmosphere.model": ["heald1997", "nrlmsis"],
         "disturbances.air_jets.model": ["momentum", "heald1997"],
-        "host.attitude": [BELLY],
     }
     full = reg.operating_region(base, env, grid=(3, 2))
     part = reg.operating_region(base, env, grid=(3, 2), max_combinations=4, samples=6, keep=3)
@@ -278,15 +284,7 @@ def test_the_region_boundary_agrees_with_verify_inside_and_outside(base):
     # / 4 = 0.8 km); verify's screened worst margin 1 km above it passes, 1 km below it fails.
     from middeck.synthesis.region import operating_region
 
-    env = {
-        "seeds": 1,
-        "confirm": 1,
-        "step": "",
-        "orbit.altitude_km": {"low": 200.0, "high": 300.0},
-        "cabin.pressure_psi": {"low": 10.2, "high": 14.7},
-        "orbit.noon_time_s": [5100.0],
-        "host.attitude": [BELLY],
-    }
+    env = {**REGION_ENV, "orbit.noon_time_s": [5100.0]}
     region = operating_region(base, env, grid=(5, 2))
     (m,) = region.maps
     psi, edge, side = m.boundary[0]
